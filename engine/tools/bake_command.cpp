@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
+#include "scene_options.h"
 #include "clusterbake/bake_preview.h"
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/cluster_cache.h"
@@ -35,22 +36,34 @@ namespace clusterbake::cli {
 namespace {
 
 constexpr std::string_view kUsage =
-    "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--output lighting|radiance]\n"
+    "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf]\n"
+    "                        [--mesh refined|original] [--output lighting|radiance]\n"
     "                        [--emission NAME=R,G,B]... [--emission-scale R,G,B]\n"
-    "                        [--exposure X] [--threads N] [--cache-dir DIR] [--report R.json]\n"
+    "                        [--sky R,G,B] [--sky-exr FILE] [--exposure X] [--threads N]\n"
+    "                        [--max-seconds S] [--cache-dir DIR] [--report R.json]\n"
     "                        [--preview P.png] [--preview-exr P.exr]\n"
     "                        [--probes IN.csv --probes-out OUT.csv] [--quiet]\n"
     "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
     "  -o OUT.glb        the input with COLOR_0 and _IRRADIANCE per vertex (always a GLB)\n"
     "  --eps             refinement threshold in (0, 1], relative to the largest radiosity\n"
     "                    (default 0.01; smaller is finer and slower)\n"
+    "  --oracle          which links to refine: error = where the bounds on a link's transport\n"
+    "                    are too far apart (default), bf = BF refinement (for comparison)\n"
+    "  --mesh            refined = the solver's elements become the triangles (crack-free),\n"
+    "                    original = the input topology, vertex values L2-fitted (default)\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
     "                    the reflected radiance), radiance = B / pi (the final look)\n"
     "  --emission        set the emitted radiance Le (glTF nits, linear RGB) of every material\n"
     "                    named NAME; repeatable\n"
     "  --emission-scale  multiply every material's emission per channel (after --emission)\n"
+    "  --sky             a constant sky radiance R,G,B (nits) arriving from every direction\n"
+    "                    that no geometry blocks\n"
+    "  --sky-exr         an equirectangular OpenEXR sky map (+Y up; row 0 = zenith; the left\n"
+    "                    edge looks along -Z); with --sky, the map is multiplied by R,G,B\n"
     "  --exposure        multiplier on COLOR_0 before clamping to [0, 1] (default 1)\n"
-    "  --threads         worker threads for the hierarchy build (default: all)\n"
+    "  --threads         worker threads (default: all)\n"
+    "  --max-seconds     an anytime bake: stop refining after S seconds of solving, finish the\n"
+    "                    solve and write the result (the report says it was cut short)\n"
     "  --cache-dir       reuse/store the hierarchy in DIR (keyed by geometry); default: no cache\n"
     "  --report          write a JSON report of the stages and the solve to R.json\n"
     "  --preview         render the baked scene (reflectance x H / pi + Le, x --exposure,\n"
@@ -61,18 +74,15 @@ constexpr std::string_view kUsage =
     "                    surface point whose normal faces the probe's (nan,nan,nan: none)\n"
     "  --quiet           no progress, warnings or summary on stderr\n";
 
-struct EmissionOverride {
-    std::string material;
-    Vec3f radiance;
-};
-
 struct Options {
     std::string scene;
     std::string output_path;
     double eps = RadiositySettings{}.eps;
+    RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
+    std::string mesh = "original";
+    double max_seconds = 0.0;
     ExportOptions::Output output = ExportOptions::Output::kLighting;
-    std::vector<EmissionOverride> emission;
-    Vec3f emission_scale{1.0f};
+    SceneOptions scene_options;
     double exposure = 1.0;
     unsigned threads = 0;
     std::string cache_dir;
@@ -86,53 +96,21 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// A finite number in [lo, hi], or in (lo, hi] when lo_open.
-Expected<double> parse_number(std::string_view text, std::string_view what, double lo, double hi,
-                              bool lo_open) {
-    double value = 0.0;
-    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
-    const bool in_range = std::isfinite(value) && (lo_open ? value > lo : value >= lo) &&
-                          value <= hi;
-    if (text.empty() || error != std::errc() || end != text.data() + text.size() || !in_range) {
-        char range[96];
-        std::snprintf(range, sizeof range, "%c%g, %g]", lo_open ? '(' : '[', lo, hi);
-        return Status(StatusCode::kInvalidInput, std::string(what) + ": expected a number in " +
-                                                     range + ", got '" + std::string(text) + "'");
-    }
-    return value;
-}
-
-// "R,G,B": three finite numbers >= 0.
-Expected<Vec3f> parse_rgb(std::string_view text, std::string_view what) {
-    Vec3f rgb;
-    size_t start = 0;
-    for (int c = 0; c < 3; ++c) {
-        const size_t comma = c < 2 ? text.find(',', start) : text.size();
-        if (comma == std::string_view::npos)
-            return Status(StatusCode::kInvalidInput, std::string(what) +
-                                                         ": expected R,G,B, got '" +
-                                                         std::string(text) + "'");
-        Expected<double> v = parse_number(text.substr(start, comma - start), what, 0.0, 1e30,
-                                          /*lo_open=*/false);
-        if (!v) return v.status();
-        rgb[c] = float(*v);
-        start = comma + 1;
-    }
-    return rgb;
-}
-
 Expected<Options> parse(Args& args) {
     Options o;
     while (!args.done()) {
         const std::string arg = args.next();
-        if (arg == "--quiet") {
+        Status option_error;
+        if (parse_scene_option(arg, args, o.scene_options, option_error)) {
+            if (!option_error) return option_error;
+        } else if (arg == "--quiet") {
             o.quiet = true;
         } else if (arg == "--preview" || arg == "--preview-exr") {
             Expected<std::string> v = args.value_of(arg);
             if (!v) return v.status();
             (arg == "--preview" ? o.preview : o.preview_exr) = *v;
-        } else if (arg == "-o" || arg == "--eps" || arg == "--output" || arg == "--emission" ||
-                   arg == "--emission-scale" || arg == "--exposure" || arg == "--threads" ||
+        } else if (arg == "-o" || arg == "--eps" || arg == "--output" || arg == "--exposure" ||
+                   arg == "--oracle" || arg == "--mesh" || arg == "--max-seconds" || arg == "--threads" ||
                    arg == "--cache-dir" || arg == "--report" || arg == "--probes" ||
                    arg == "--probes-out") {
             Expected<std::string> v = args.value_of(arg);
@@ -157,6 +135,27 @@ Expected<Options> parse(Args& args) {
                 if (!n) return n.status();
                 o.threads = *n;
             }
+            if (arg == "--max-seconds") {
+                Expected<double> x = parse_number(*v, "--max-seconds", 0.0, 1e9, /*lo_open=*/true);
+                if (!x) return x.status();
+                o.max_seconds = *x;
+            }
+            if (arg == "--oracle") {
+                if (*v == "error") {
+                    o.oracle = RadiositySettings::Oracle::kError;
+                } else if (*v == "bf") {
+                    o.oracle = RadiositySettings::Oracle::kBf;
+                } else {
+                    return Status(StatusCode::kInvalidInput,
+                                  "--oracle: expected error or bf, got '" + *v + "'");
+                }
+            }
+            if (arg == "--mesh") {
+                if (*v != "refined" && *v != "original")
+                    return Status(StatusCode::kInvalidInput,
+                                  "--mesh: expected refined or original, got '" + *v + "'");
+                o.mesh = *v;
+            }
             if (arg == "--output") {
                 if (*v == "lighting") {
                     o.output = ExportOptions::Output::kLighting;
@@ -166,22 +165,6 @@ Expected<Options> parse(Args& args) {
                     return Status(StatusCode::kInvalidInput,
                                   "--output: expected lighting or radiance, got '" + *v + "'");
                 }
-            }
-            if (arg == "--emission-scale") {
-                Expected<Vec3f> rgb = parse_rgb(*v, "--emission-scale");
-                if (!rgb) return rgb.status();
-                o.emission_scale = *rgb;
-            }
-            if (arg == "--emission") {
-                // The last '=' splits, so a material name may itself contain '='.
-                const size_t eq = v->rfind('=');
-                if (eq == std::string::npos || eq == 0)
-                    return Status(StatusCode::kInvalidInput,
-                                  "--emission: expected NAME=R,G,B, got '" + *v + "'");
-                Expected<Vec3f> rgb = parse_rgb(std::string_view(*v).substr(eq + 1),
-                                                "--emission " + v->substr(0, eq));
-                if (!rgb) return rgb.status();
-                o.emission.push_back({v->substr(0, eq), *rgb});
             }
         } else if (Status s = accept_scene_argument(arg, o.scene); !s) {
             return s;
@@ -227,35 +210,6 @@ Expected<std::vector<uint8_t>> read_file(const std::string& path) {
                                std::istreambuf_iterator<char>()};
     if (in.bad()) return Status(StatusCode::kIoError, path + ": read error");
     return bytes;
-}
-
-// Applies --emission and --emission-scale; kInvalidInput naming a material no name matches.
-Status apply_emission(Scene& scene, const Options& o) {
-    for (const EmissionOverride& e : o.emission) {
-        bool found = false;
-        for (Material& m : scene.materials) {
-            if (m.name != e.material) continue;
-            m.emission = e.radiance;
-            found = true;
-        }
-        if (!found) {
-            std::string names;
-            for (const Material& m : scene.materials)
-                if (!m.name.empty()) names += (names.empty() ? "" : ", ") + m.name;
-            return Status(StatusCode::kInvalidInput,
-                          "--emission: " + o.scene + " has no material named '" + e.material +
-                              "' (materials: " + (names.empty() ? "none named" : names) + ")");
-        }
-    }
-    for (Material& m : scene.materials) m.emission = m.emission * o.emission_scale;
-    return Status();
-}
-
-// Whether some triangle emits: the only light the solver transports so far.
-bool has_emitting_triangle(const Scene& scene) {
-    for (size_t t = 0; t < scene.triangle_count(); ++t)
-        if (max_component(scene.materials[scene.material[t]].emission) > 0.0f) return true;
-    return false;
 }
 
 struct Stage {
@@ -386,16 +340,9 @@ int run_bake(Args& args) {
         return failed(Status(StatusCode::kInvalidInput,
                              o.scene + ": no triangles left to bake (" +
                                  std::to_string(imported->dropped_triangles) + " dropped)"));
-    if (Status s = apply_emission(scene, o); !s) return failed(s);
-    if (!has_emitting_triangle(scene)) {
-        std::string message = o.scene + ": no light: no triangle has an emissive material";
-        if (o.emission_scale != Vec3f(1.0f)) message += " after --emission-scale";
-        if (!scene.lights.empty())
-            message += " (its " + std::to_string(scene.lights.size()) +
-                       " KHR_lights_punctual light(s) are not baked yet)";
-        message += "; add light with --emission NAME=R,G,B, naming a material of the scene";
-        return failed(Status(StatusCode::kInvalidInput, message));
-    }
+    Expected<SceneLight> light = apply_scene_options(scene, o.scene, o.scene_options);
+    if (!light) return failed(light.status());
+    if (Status s = check_scene_has_light(scene, light->sky, o.scene); !s) return failed(s);
 
     // ---- hierarchy: load or build
     BuildSettings build_settings;
@@ -436,6 +383,9 @@ int run_bake(Args& args) {
     // ---- solve
     RadiositySettings solve_settings;
     solve_settings.eps = o.eps;
+    solve_settings.oracle = o.oracle;
+    solve_settings.max_seconds = o.max_seconds;
+    solve_settings.sky = &light->sky;
     solve_settings.visibility = visibility->get();
     start = std::chrono::steady_clock::now();
     bar.progress().report("solve", 0.0);

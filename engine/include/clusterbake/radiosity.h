@@ -38,12 +38,17 @@
 #include "clusterbake/element_hierarchy.h"
 #include "clusterbake/progress.h"
 #include "clusterbake/scene.h"
+#include "clusterbake/sky.h"
 #include "clusterbake/status.h"
 #include "clusterbake/visibility.h"
 
 namespace clusterbake {
 
 struct RadiositySettings {
+    // How links are judged (DESIGN.md 5): kError, the error-driven oracle (bounds on each link's
+    // transport; the default), or kBf, BF refinement (Hanrahan et al. 1991), for comparison.
+    enum class Oracle { kError, kBf };
+    Oracle oracle = Oracle::kError;
     // BF refinement threshold: a link is refined while F_upper * B_sender (the irradiance it may
     // carry; the output is irradiance, so the receiver's reflectance is left out) exceeds
     // eps times the largest radiosity in the scene. Range (0, 1]. Default 0.01.
@@ -59,6 +64,15 @@ struct RadiositySettings {
     // Shadow rays (visibility.h), not owned; null: everything sees everything (convex scenes,
     // tests). A link's visibility is the fraction of its sample segments found unoccluded.
     const Visibility* visibility = nullptr;
+    // Light from outside the geometry (sky.h), not owned; null or Kind::kNone: no sky.
+    const Sky* sky = nullptr;
+    // Sky rays per leaf element (cosine-weighted, stratified); also estimate which directions
+    // escape the scene. Range [1, 4096].
+    int sky_samples = 64;
+    // An anytime bake: once this many seconds have passed since the solve began, no link is
+    // refined any more; the current links are solved and the result is returned with its error
+    // estimate (stats.cut_short). 0 = no limit. Range [0, 1e9].
+    double max_seconds = 0.0;
 
     Status validate() const;
 };
