@@ -3,9 +3,15 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "clusterbake/check.h"
+#include "clusterbake/direct_light.h"
 #include "clusterbake/form_factor.h"
 #include "clusterbake/sampling.h"
 
@@ -13,19 +19,33 @@ namespace clusterbake {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-// Links involving a cluster are kept only where the form factor bound A_s / (pi d^2) is below
+// Links involving a cluster are kept only where the upper bound of their form factor is below
 // this. Without such a bound, near cluster links (kept before the first solve, when their
 // senders are still dark) made the architectural 10k scene diverge to infinity. Measured on it
-// (eps 0.01, 2 cores): 0.1 -> 588k links, 12.5 s; 0.3 -> 369k links, 7.7 s; 0.9 -> 249k links,
-// 4.6 s; the mean white-wall irradiance moved by 4% between 0.1 and 0.9.
-constexpr double kMaxClusterFormFactor = 0.3;
+// (eps 0.01, 2 cores, with the bound A_s / (pi d^2)): 0.1 -> 588k links, 12.5 s; 0.3 -> 369k
+// links, 7.7 s; 0.9 -> 249k links, 4.6 s; the mean white-wall irradiance moved by 4% between
+// 0.1 and 0.9.
+constexpr double kMaxClusterFormFactor = 0.01;
+// The error-driven oracle weighs a link's bound gap by the receiver's reflectance (its error in
+// B is rho times its error in H) but never by less than this: the bake outputs H itself
+// ("lighting" = H / pi), which must be right on a black floor too.
+constexpr double kMinReceiverWeight = 0.25;
+// The energy normalisation (see radiosity.h) rescales a leaf's gathered irradiance by at most
+// this factor either way; beyond it the links are too far off for a rescale to be trusted.
+constexpr float kMaxNormalisation = 1.5f;
 
 // A link gathers light at `receiver` from `sender`. For two surfaces, `coefficient` is the form
 // factor F_rs times visibility (H_r += coefficient * B_s). Where a cluster takes part, it is the
 // visibility alone, and the transport is directional and re-evaluated every sweep.
+// [t_lower, t_upper] bound the transport coefficient (F times V) anywhere on the receiver: for
+// two surfaces the range of the point form factor times visibility over the receiver's sample
+// points, for cluster links the conservative form-factor bounds (form_factor.h) times the
+// visibility estimate. The oracle and the error estimate use them with the sender's B bounds.
 struct Link {
     uint32_t sender;
     float coefficient;
+    float t_lower;
+    float t_upper;
 };
 
 // Light that a receiving cluster passes down to its surfaces: an intensity (W/sr) leaving a
@@ -35,31 +55,41 @@ struct PendingLight {
     Vec3f position;
 };
 
+using Clock = std::chrono::steady_clock;
+
 class Solver {
 public:
     Solver(const Scene& scene, const ClusterTree& tree, const RadiositySettings& settings,
            const Progress* progress)
         : scene_(scene), tree_(tree), settings_(settings), progress_(progress),
           elements_(scene, tree),
+          direct_light_(scene, settings.sky, settings.visibility, settings.sky_samples),
           pattern_(triangle_samples(settings.form_factor_samples)),
-          dense_pattern_(triangle_samples(4 * settings.form_factor_samples)) {}
+          dense_pattern_(triangle_samples(4 * settings.form_factor_samples)),
+          start_(Clock::now()) {}
 
     Expected<RadiositySolution> run() {
         initialise();
+        if (Status s = prepare_leaves(); !s) return s;
         const uint32_t root = 0;
         for (int round = 0; round < settings_.max_refine_rounds; ++round) {
             ++stats_.refine_rounds;
             if (progress_) progress_->report("refine", double(round) / settings_.max_refine_rounds);
-            const size_t refined = round == 0 ? refine_link(root, root) : refine_all();
+            size_t refined = round == 0 ? refine_link(root, root) : refine_all();
+            if (round > 0 && !out_of_time()) refined += refine_direct_light();
             if (cancelled_) return Status(StatusCode::kCancelled, "radiosity refinement cancelled");
             if (settings_.visibility) {
                 // The backend's errors are sticky; a failed pass's links cannot be trusted.
                 if (Status s = settings_.visibility->status(); !s) return s;
             }
             if (round > 0 && refined == 0) break;
+            if (Status s = prepare_leaves(); !s) return s;
+            normalise();
             if (Status s = solve(); !s) return s;
+            if (out_of_time()) break;
         }
         count_statistics();
+        estimate_error();
         RadiositySolution solution{std::move(elements_), std::move(radiosity_),
                                    std::move(irradiance_), stats_};
         return solution;
@@ -73,19 +103,22 @@ private:
         const size_t n = elements_.size();
         radiosity_.assign(n, Vec3f{});
         irradiance_.assign(n, Vec3f{});
-        max_radiosity_.assign(n, Vec3f{});
+        b_lower_.assign(n, Vec3f{});
+        b_upper_.assign(n, Vec3f{});
+        direct_.assign(n, Vec3f{});
+        direct_spread_.assign(n, 0.0f);
+        enclosed_.assign(n, 0);
+        normaliser_.assign(n, 1.0f);
+        lit_.assign(n, 0);
         links_.assign(n, {});
-        // Emission, and the pulled radiosity of every cluster, bottom-up over the tree.
-        for (size_t k = tree_.node_count(); k-- > 0;) {
-            const uint32_t e = uint32_t(k);
-            if (elements_.is_surface(e)) {
-                radiosity_[e] = emission(e);
-                max_radiosity_[e] = radiosity_[e];
-                max_emission_ = std::max(max_emission_, double(max_component(radiosity_[e])));
-            } else {
-                pull(e);
-            }
-        }
+    }
+
+    bool out_of_time() {
+        if (settings_.max_seconds <= 0.0) return false;
+        if (!cut_short_ &&
+            std::chrono::duration<double>(Clock::now() - start_).count() > settings_.max_seconds)
+            cut_short_ = true;
+        return cut_short_;
     }
 
     Vec3f emission(uint32_t e) const {
@@ -94,24 +127,88 @@ private:
     Vec3f reflectance(uint32_t e) const {
         return scene_.materials[elements_.material(e)].reflectance;
     }
+    bool is_leaf_surface(uint32_t e) const {
+        return elements_.is_surface(e) && elements_.child_count(e) == 0;
+    }
+
+    // The direct light (punctual lights, sky) of every leaf that has none yet, and whether it
+    // is enclosed, in parallel: each leaf's rays depend only on the leaf. Leaves start at
+    // B = E + rho * H_direct, so the first refinement already sees the sunlit surfaces as
+    // senders. Then the B bounds of every cluster, bottom-up.
+    Status prepare_leaves() {
+        std::vector<uint32_t> todo;
+        for (uint32_t e = 0; e < elements_.size(); ++e)
+            if (is_leaf_surface(e) && !lit_[e]) todo.push_back(e);
+        std::vector<DirectLightSample> samples(todo.size());
+        std::atomic<size_t> done{0};
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, todo.size(), 64),
+                          [&](const tbb::blocked_range<size_t>& range) {
+                              for (size_t i = range.begin(); i < range.end(); ++i) {
+                                  const uint32_t e = todo[i];
+                                  samples[i] = direct_light_.evaluate(
+                                      elements_.corners(e), elements_.normal(e),
+                                      elements_.triangle(e), mix_bits(e));
+                              }
+                              done += range.size();
+                          });
+        if (settings_.visibility)
+            if (Status s = settings_.visibility->status(); !s) return s;
+        for (size_t i = 0; i < todo.size(); ++i) {
+            const uint32_t e = todo[i];
+            direct_[e] = samples[i].irradiance;
+            direct_spread_[e] = samples[i].spread;
+            enclosed_[e] = settings_.visibility && samples[i].escaped == 0.0f;
+            lit_[e] = 1;
+            stats_.direct_rays += samples[i].rays;
+            if (!has_solved_) {
+                radiosity_[e] = emission(e) + reflectance(e) * direct_[e];
+                irradiance_[e] = direct_[e];
+            }
+        }
+        pull_all(0);
+        return Status::ok();
+    }
 
     // Grows the per-element arrays after subdivisions; new surfaces inherit their parent's state.
     void grow_state() {
         const size_t old = radiosity_.size(), n = elements_.size();
-        radiosity_.resize(n);
-        irradiance_.resize(n);
-        max_radiosity_.resize(n);
+        for (auto* v : {&radiosity_, &irradiance_, &b_lower_, &b_upper_, &direct_}) v->resize(n);
+        direct_spread_.resize(n);
+        enclosed_.resize(n);
+        normaliser_.resize(n);
+        lit_.resize(n, 0);
         links_.resize(n);
         for (size_t e = old; e < n; ++e) {
             const uint32_t p = elements_.parent(uint32_t(e));
             radiosity_[e] = radiosity_[p];
             irradiance_[e] = irradiance_[p];
-            max_radiosity_[e] = radiosity_[p];
+            b_lower_[e] = radiosity_[p];
+            b_upper_[e] = radiosity_[p];
+            direct_[e] = direct_[p];
+            direct_spread_[e] = 0.0f;
+            enclosed_[e] = enclosed_[p];
+            normaliser_[e] = normaliser_[p];
         }
     }
 
     bool splittable(uint32_t e) const {
         return elements_.is_cluster(e) || elements_.area(e) * 0.25f >= min_area_;
+    }
+
+    NormalCone cone(uint32_t e) const {
+        if (elements_.is_cluster(e)) return tree_.cone[e];
+        return NormalCone{elements_.normal(e), 1.0f};
+    }
+
+    // Bounds on the form factor from anywhere on r to all of s (form_factor.h).
+    FormFactorBounds form_factor_range(uint32_t r, uint32_t s) const {
+        if (elements_.is_surface(r)) {
+            const auto& c = elements_.corners(r);
+            return form_factor_bounds(Triangle{c[0], c[1], c[2]}, elements_.bounds(s), cone(s),
+                                      elements_.area(s));
+        }
+        return form_factor_bounds(elements_.bounds(r), cone(r), elements_.bounds(s), cone(s),
+                                  elements_.area(s));
     }
 
     // The squared distance between the boxes of two elements (0 when they touch or overlap).
@@ -126,31 +223,19 @@ private:
         return gap2;
     }
 
-    // Upper bound on the form factor from anywhere on r to all of s, from the gap between their
-    // boxes: A_s / (pi d^2), at most 1. Touching or overlapping boxes give 1.
-    double form_factor_bound(uint32_t r, uint32_t s) const {
-        const double gap2 = box_gap_squared(r, s);
-        if (gap2 <= 0.0) return 1.0;
-        return std::min(1.0, double(elements_.area(s)) / (kPi * gap2));
-    }
-
-    // Surface to surface: F_rs from the analytic point-to-triangle form factor averaged over
-    // the receiver's sample points. Near elements (gap below their size) take 4 x the points,
-    // since the kernel varies fastest there (and is singular along a shared edge).
-    float surface_coefficient(uint32_t r, uint32_t s) {
-        return float(sampled_form_factor(r, s, near(r, s) ? dense_pattern_ : pattern_));
-    }
-
     bool near(uint32_t r, uint32_t s) const {
         const double size =
             std::max(length(elements_.bounds(r).extent()), length(elements_.bounds(s).extent()));
         return box_gap_squared(r, s) < size * size;
     }
 
-    // The form factor from element r to element s, averaged over r's sample points, times the
-    // visibility of each point: one shadow segment from it to the matching point of the same
-    // pattern on s, all of a link's segments in one batch.
-    double sampled_form_factor(uint32_t r, uint32_t s, const std::vector<TriangleSample>& pattern) {
+    // Surface to surface: F_rs from the analytic point-to-triangle form factor averaged over
+    // the receiver's sample points, times the visibility of each point (one shadow segment from
+    // it to the matching point of the same pattern on s, all of a link's segments in one
+    // batch). Near elements (gap below their size) take 4 x the points, since the kernel varies
+    // fastest there (and is singular along a shared edge).
+    Link surface_link(uint32_t r, uint32_t s) {
+        const std::vector<TriangleSample>& pattern = near(r, s) ? dense_pattern_ : pattern_;
         const auto& rc = elements_.corners(r);
         const auto& sc = elements_.corners(s);
         const Vec3f n = elements_.normal(r);
@@ -167,13 +252,16 @@ private:
                                      elements_.triangle(s)});
         }
         const std::span<const uint8_t> visible = trace();
-        double sum = 0.0;
+        double sum = 0.0, lo = INFINITY, hi = 0.0;
         size_t traced = 0;
         for (size_t k = 0; k < pattern.size(); ++k) {
-            if (kernel[k] <= 0.0) continue;
-            if (visible[traced++]) sum += pattern[k].weight * kernel[k];
+            double value = 0.0;
+            if (kernel[k] > 0.0 && visible[traced++]) value = kernel[k];
+            sum += pattern[k].weight * value;
+            lo = std::min(lo, value);
+            hi = std::max(hi, value);
         }
-        return sum;
+        return Link{s, float(sum), float(lo), float(hi)};
     }
 
     // Points on the surfaces of element e for cluster visibility: a surface's pattern points,
@@ -198,24 +286,28 @@ private:
     }
 
     // A link involving a cluster: the fraction of 16 segments between surface points of the two
-    // sides that are unoccluded (1 without a Visibility backend).
-    float cluster_visibility(uint32_t r, uint32_t s) {
-        if (!settings_.visibility) return 1.0f;
-        constexpr size_t kSegments = 16;
-        std::vector<std::pair<Vec3f, uint32_t>>& from = from_points_;
-        std::vector<std::pair<Vec3f, uint32_t>>& to = to_points_;
-        surface_points(r, kSegments, from);
-        surface_points(s, kSegments, to);
-        segments_.clear();
-        for (size_t k = 0; k < kSegments && !from.empty() && !to.empty(); ++k) {
-            const auto& a = from[k % from.size()];
-            const auto& b = to[(k * 7 + 3) % to.size()];  // pair points of different rank
-            segments_.push_back({a.first, b.first, a.second, b.second});
+    // sides that are unoccluded (1 without a Visibility backend), and its transport bounds.
+    Link cluster_link(uint32_t r, uint32_t s) {
+        float v = 1.0f;
+        if (settings_.visibility) {
+            constexpr size_t kSegments = 16;
+            std::vector<std::pair<Vec3f, uint32_t>>& from = from_points_;
+            std::vector<std::pair<Vec3f, uint32_t>>& to = to_points_;
+            surface_points(r, kSegments, from);
+            surface_points(s, kSegments, to);
+            segments_.clear();
+            for (size_t k = 0; k < kSegments && !from.empty() && !to.empty(); ++k) {
+                const auto& a = from[k % from.size()];
+                const auto& b = to[(k * 7 + 3) % to.size()];  // pair points of different rank
+                segments_.push_back({a.first, b.first, a.second, b.second});
+            }
+            const std::span<const uint8_t> visible = trace();
+            size_t seen = 0;
+            for (uint8_t x : visible) seen += x;
+            v = visible.empty() ? 1.0f : float(seen) / float(visible.size());
         }
-        const std::span<const uint8_t> visible = trace();
-        size_t seen = 0;
-        for (uint8_t v : visible) seen += v;
-        return visible.empty() ? 1.0f : float(seen) / float(visible.size());
+        const FormFactorBounds f = form_factor_range(r, s);
+        return Link{s, v, float(f.lower * v), float(f.upper * v)};
     }
 
     // Sends segments_ to the Visibility backend (everything visible without one).
@@ -228,25 +320,45 @@ private:
         return visible_;
     }
 
-    // BF oracle (Hanrahan, Salzman, Aupperle 1991): refine while the irradiance this link
-    // could carry, F * B_s, exceeds eps times the largest radiosity in the scene (the emission
-    // before the first solve). The bake's output is the irradiance H (DESIGN.md 3), so unlike
-    // classic BF the receiver's reflectance is not a factor: a black floor must still be lit
-    // accurately.
-    bool should_refine(uint32_t, uint32_t s, double form_factor) const {
-        const double carried = double(max_component(max_radiosity_[s])) * form_factor;
-        return carried > settings_.eps * double(max_component(max_radiosity_[0]));
+    double largest_radiosity() const {
+        return std::max(double(max_component(b_upper_[0])), 1e-30);
+    }
+
+    // The gap between the upper and lower bound of the irradiance a link may carry to any
+    // point of its receiver, per channel, the largest.
+    double transport_gap(const Link& l) const {
+        const Vec3f hi = b_upper_[l.sender] * l.t_upper, lo = b_lower_[l.sender] * l.t_lower;
+        return double(max_component(hi - lo));
+    }
+
+    // The refinement oracle (DESIGN.md 5), relative to the largest radiosity in the scene.
+    //   kBf: the irradiance the link may carry, F * B_s (F the sampled estimate for two
+    //        surfaces, the upper bound where a cluster takes part). In classic BF the
+    //        receiver's reflectance is not a factor: a black floor must still be lit accurately.
+    //   kError: the gap between the link's upper and lower transport bounds, weighted by the
+    //        receiver's reflectance (at least kMinReceiverWeight).
+    bool should_refine(uint32_t r, const Link& l, bool both_surfaces) const {
+        const double threshold = settings_.eps * largest_radiosity();
+        if (settings_.oracle == RadiositySettings::Oracle::kBf) {
+            const double f = both_surfaces ? l.coefficient : l.t_upper;
+            return double(max_component(b_upper_[l.sender])) * f > threshold;
+        }
+        const double weight = elements_.is_surface(r)
+                                  ? std::max(kMinReceiverWeight, double(max_component(reflectance(r))))
+                                  : 1.0;
+        return weight * transport_gap(l) > threshold;
     }
 
     // Refines the link r <- s recursively and stores the links that remain. Returns how many
     // links were split.
     size_t refine_link(uint32_t r, uint32_t s) {
-        // Refinement can run for seconds: poll for cancellation every few thousand links, and
-        // once cancelled, stop creating links (the result is discarded).
+        // Refinement can run for seconds: poll for cancellation and the time limit every few
+        // thousand links. Once cancelled, stop creating links (the result is discarded).
         if (cancelled_ || (++links_examined_ % 4096 == 0 && progress_ && progress_->cancelled())) {
             cancelled_ = true;
             return 0;
         }
+        if (links_examined_ % 4096 == 0) out_of_time();
         if (r == s) {
             // A planar surface does not see itself; a cluster's self-link becomes the links
             // between all pairs of its children.
@@ -259,21 +371,21 @@ private:
         }
         const bool both_surfaces = elements_.is_surface(r) && elements_.is_surface(s);
         if (both_surfaces && facing_away(r, s)) return 0;
-        const float coefficient = both_surfaces ? surface_coefficient(r, s) : cluster_visibility(r, s);
-        return keep_or_split(r, s, coefficient);
+        return keep_or_split(r, both_surfaces ? surface_link(r, s) : cluster_link(r, s));
     }
 
-    // Keeps the link with its coefficient, or splits it if the oracle asks and a side can split.
-    size_t keep_or_split(uint32_t r, uint32_t s, float coefficient) {
+    // Keeps the link, or splits it if the oracle asks and a side can split.
+    size_t keep_or_split(uint32_t r, const Link& link) {
+        const uint32_t s = link.sender;
         const bool both_surfaces = elements_.is_surface(r) && elements_.is_surface(s);
-        const double estimate = both_surfaces ? coefficient : form_factor_bound(r, s);
         // A cluster's oriented-point transfer is only an approximation at a distance: however
         // little light a near cluster link carries now (nothing yet, before the first solve),
         // it could carry unbounded gain later, so near links are always refined.
-        const bool near_cluster_link = !both_surfaces && estimate > kMaxClusterFormFactor;
-        if ((!near_cluster_link && !should_refine(r, s, estimate)) ||
-            (!splittable(r) && !splittable(s))) {
-            if (coefficient > 0.0f) links_[r].push_back({s, coefficient});
+        const bool near_cluster_link =
+            !both_surfaces && link.t_upper > kMaxClusterFormFactor * link.coefficient;
+        const bool refine = !cut_short_ && (near_cluster_link || should_refine(r, link, both_surfaces));
+        if (!refine || (!splittable(r) && !splittable(s))) {
+            if (link.coefficient > 0.0f) links_[r].push_back(link);
             return 0;
         }
         // Split the larger side (by area), if it can be split.
@@ -318,16 +430,41 @@ private:
             for (const Link& l : links_[r]) old.push_back({r, l});
         for (auto& list : links_) list.clear();
         size_t split = 0;
-        for (const auto& [r, l] : old) split += keep_or_split(r, l.sender, l.coefficient);
+        for (const auto& [r, l] : old) {
+            if (cancelled_ || (++links_examined_ % 4096 == 0 && progress_ && progress_->cancelled())) {
+                cancelled_ = true;
+                return split;
+            }
+            if (links_examined_ % 4096 == 0) out_of_time();
+            split += keep_or_split(r, l);
+        }
+        return split;
+    }
+
+    // Splits leaves across which the punctual light changes by more than the threshold (a
+    // shadow edge, a spot's rim); their children get their own direct light.
+    size_t refine_direct_light() {
+        if (!direct_light_.has_lights()) return 0;
+        const double threshold = settings_.eps * largest_radiosity();
+        size_t split = 0;
+        const size_t n = elements_.size();
+        for (uint32_t e = 0; e < n; ++e) {
+            if (!is_leaf_surface(e) || !splittable(e) || elements_.is_cluster(e)) continue;
+            if (elements_.area(e) * 0.25f < min_area_) continue;
+            const double weight = std::max(kMinReceiverWeight, double(max_component(reflectance(e))));
+            if (weight * direct_spread_[e] <= threshold) continue;
+            children_of(e);
+            ++split;
+        }
         return split;
     }
 
     // The intensity (W/sr) leaving sender s toward direction d (unit): sum of B * A * cos / pi
     // over its triangles, each counted only on its front side (paper 3.2).
-    Vec3f intensity(uint32_t s, Vec3f d) const {
+    Vec3f intensity(const std::vector<Vec3f>& b, uint32_t s, Vec3f d) const {
         if (elements_.is_surface(s)) {
             const float c = dot(elements_.normal(s), d);
-            return c > 0.0f ? radiosity_[s] * (elements_.area(s) * c / float(kPi)) : Vec3f{};
+            return c > 0.0f ? b[s] * (elements_.area(s) * c / float(kPi)) : Vec3f{};
         }
         Vec3f sum{};
         const ClusterNode& node = tree_.nodes[s];
@@ -335,7 +472,7 @@ private:
             const uint32_t t = tree_.triangle_order[p];
             const float c = dot(scene_.normal[t], d);
             if (c > 0.0f)
-                sum += radiosity_[elements_.element_of_triangle(t)] * (scene_.area[t] * c / float(kPi));
+                sum += b[elements_.element_of_triangle(t)] * (scene_.area[t] * c / float(kPi));
         }
         return sum;
     }
@@ -349,22 +486,28 @@ private:
         return c > 0.0f ? light.intensity * (c / d2) : Vec3f{};
     }
 
-    Vec3f direction(Vec3f from, Vec3f to) const { return normalize(to - from); }
+    static Vec3f direction(Vec3f from, Vec3f to) { return normalize(to - from); }
+
+    // What a sweep does at the leaves: update B (Gauss-Seidel), or only record the gathered
+    // irradiance of unit radiosity everywhere (the coverage that normalise() needs).
+    enum class Pass { kSolve, kCoverage };
 
     // One Gauss-Seidel sweep over the whole hierarchy; returns the largest change of B.
-    double sweep() {
+    double sweep(Pass pass) {
         pending_.clear();
-        change_.assign(elements_.size(), Vec3f{});
+        if (pass == Pass::kSolve) change_.assign(elements_.size(), Vec3f{});
         sweep_change_ = 0.0;
-        sweep_node(0, Vec3f{}, true);
+        sweep_node(pass == Pass::kSolve ? radiosity_ : unit_, pass, 0, Vec3f{}, true);
         return sweep_change_;
     }
 
     // Gathers at e, pushes the irradiance down, and pulls B up, updating in place (Gauss-
-    // Seidel). from_above is the irradiance gathered by e's surface ancestors; take_pending says
-    // whether the cluster light in pending_ is still to be weighed here (only at the first
-    // surface below a cluster: its sub-elements receive it through from_above).
-    void sweep_node(uint32_t e, Vec3f from_above, bool take_pending) {
+    // Seidel). `b` is the radiosity senders are read from (radiosity_ itself, or unit_).
+    // from_above is the irradiance gathered by e's surface ancestors; take_pending says whether
+    // the cluster light in pending_ is still to be weighed here (only at the first surface below
+    // a cluster: its sub-elements receive it through from_above).
+    void sweep_node(const std::vector<Vec3f>& b, Pass pass, uint32_t e, Vec3f from_above,
+                    bool take_pending) {
         if (elements_.is_cluster(e)) {
             // First traversal: each link's sender intensity toward this cluster, once.
             const size_t mark = pending_.size();
@@ -372,101 +515,162 @@ private:
             for (const Link& l : links_[e]) {
                 const Vec3f source = elements_.centroid(l.sender);
                 pending_.push_back(
-                    {intensity(l.sender, direction(source, centre)) * l.coefficient, source});
+                    {intensity(b, l.sender, direction(source, centre)) * l.coefficient, source});
             }
-            sweep_node(elements_.child(e, 0), Vec3f{}, true);
-            sweep_node(elements_.child(e, 1), Vec3f{}, true);
+            sweep_node(b, pass, elements_.child(e, 0), Vec3f{}, true);
+            sweep_node(b, pass, elements_.child(e, 1), Vec3f{}, true);
             pending_.resize(mark);
-            pull(e);
+            if (pass == Pass::kSolve) pull(e);
             return;
         }
         Vec3f h = from_above;
         const Vec3f x = elements_.centroid(e), n = elements_.normal(e);
-        // Second traversal: the light saved by the clusters above, weighed by this surface.
-        if (take_pending)
+        // Second traversal: the light saved by the clusters above, weighed by each leaf below
+        // (the light of a near cluster changes across an input triangle).
+        const bool leaf = elements_.child_count(e) == 0;
+        if (take_pending && leaf)
             for (const PendingLight& light : pending_) h += received(light, x, n);
         for (const Link& l : links_[e]) {
             if (elements_.is_surface(l.sender)) {
-                h += radiosity_[l.sender] * l.coefficient;
+                h += b[l.sender] * l.coefficient;
             } else {
                 const Vec3f source = elements_.centroid(l.sender);
-                h += received({intensity(l.sender, direction(source, x)) * l.coefficient, source},
+                h += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
                               x, n);
             }
         }
-        if (elements_.child_count(e) == 0) {
-            const Vec3f b = emission(e) + reflectance(e) * h;
-            const Vec3f change = b - radiosity_[e];
+        if (leaf) {
+            if (pass == Pass::kCoverage) {
+                coverage_[e] = h.x;
+                return;
+            }
+            const Vec3f total = h * normaliser_[e] + direct_[e];
+            const Vec3f bn = emission(e) + reflectance(e) * total;
+            const Vec3f change = bn - radiosity_[e];
             sweep_change_ = std::max(sweep_change_, double(max_component(max(change, -change))));
             change_[e] = change;
-            radiosity_[e] = b;
-            max_radiosity_[e] = b;
-            irradiance_[e] = h;
+            radiosity_[e] = bn;
+            b_lower_[e] = bn;
+            b_upper_[e] = bn;
+            irradiance_[e] = total;
             return;
         }
-        for (uint32_t k = 0; k < 4; ++k) sweep_node(elements_.child(e, k), h, false);
-        pull(e);
+        for (uint32_t k = 0; k < 4; ++k) sweep_node(b, pass, elements_.child(e, k), h, take_pending);
+        if (pass == Pass::kSolve) pull(e);
     }
 
-    // Area-weighted average of the children (push-pull's pull) and the largest B below.
+    // Energy normalisation (radiosity.h): from one coverage pass (every sender at B = 1), the
+    // factor that makes each enclosed leaf's links gather exactly all of its hemisphere, and
+    // that caps every other leaf's at all of it.
+    void normalise() {
+        unit_.assign(elements_.size(), Vec3f(1.0f));
+        coverage_.assign(elements_.size(), 0.0f);
+        row_sum_.assign(elements_.size(), 0.0f);
+        sweep(Pass::kCoverage);
+        float lo = INFINITY, hi = 0.0f;
+        size_t enclosed = 0;
+        for (uint32_t e = 0; e < elements_.size(); ++e) {
+            if (!is_leaf_surface(e)) continue;
+            const float c = coverage_[e];
+            float k = 1.0f;
+            if (c > 0.0f) {
+                if (enclosed_[e]) {
+                    k = std::clamp(1.0f / c, 1.0f / kMaxNormalisation, kMaxNormalisation);
+                    ++enclosed;
+                } else if (c > 1.0f) {
+                    k = std::max(1.0f / c, 1.0f / kMaxNormalisation);
+                }
+            }
+            normaliser_[e] = k;
+            row_sum_[e] = std::min(1.0f, k * c);
+            lo = std::min(lo, k);
+            hi = std::max(hi, k);
+        }
+        stats_.normalisation_min = lo == INFINITY ? 1.0 : lo;
+        stats_.normalisation_max = hi == 0.0f ? 1.0 : hi;
+        stats_.enclosed_elements = enclosed;
+        unit_.clear();
+        unit_.shrink_to_fit();
+    }
+
+    // Area-weighted average of the children (push-pull's pull) and the B bounds below.
     void pull(uint32_t e) {
         const uint32_t count = elements_.child_count(e);
-        if (count == 0) return;
-        Vec3f b{}, h{}, b_max{};
+        if (count == 0) {
+            b_lower_[e] = radiosity_[e];
+            b_upper_[e] = radiosity_[e];
+            return;
+        }
+        Vec3f b{}, h{}, b_hi{}, b_lo(INFINITY);
         float area = 0.0f;
         for (uint32_t k = 0; k < count; ++k) {
             const uint32_t c = elements_.child(e, k);
             const float a = elements_.area(c);
             b += radiosity_[c] * a;
             h += irradiance_[c] * a;
-            b_max = max(b_max, max_radiosity_[c]);
+            b_hi = max(b_hi, b_upper_[c]);
+            b_lo = min(b_lo, b_lower_[c]);
             area += a;
         }
         radiosity_[e] = area > 0.0f ? b / area : Vec3f{};
         irradiance_[e] = area > 0.0f ? h / area : Vec3f{};
-        max_radiosity_[e] = b_max;
+        b_upper_[e] = b_hi;
+        b_lower_[e] = b_lo;
     }
 
     Status solve() {
-        double largest = std::max(max_emission_, 1e-30);
-        double previous_change = 0.0, previous_ratio = 0.0;
+        has_solved_ = true;
+        double largest = std::max(max_emission(), 1e-30);
         for (int s = 0; s < settings_.max_sweeps; ++s) {
             if (progress_ && progress_->cancelled())
                 return Status(StatusCode::kCancelled, "radiosity solve cancelled");
-            const double change = sweep();
+            const double change = sweep(Pass::kSolve);
             ++stats_.sweeps;
-            largest = std::max(largest, double(max_component(max_radiosity_[0])));
+            largest = std::max(largest, largest_radiosity());
             stats_.final_change = change / largest;
             if (stats_.final_change < settings_.tolerance) break;
-            // Stiff scenes (rho near 1 in closed rooms) converge like rho^k: once the change
-            // shrinks by a steady ratio lambda per sweep, the remaining geometric series
-            // sum_k lambda^k * change = change * lambda / (1 - lambda) is added at once (an
-            // extrapolation of the dominant, near-ambient mode, in the spirit of Cohen et al.'s
-            // ambient term). Later sweeps correct what it overshoots in the faster modes.
-            const double ratio = previous_change > 0.0 ? change / previous_change : 0.0;
-            if (ratio > 0.5 && ratio < 1.0 && std::fabs(ratio - previous_ratio) < 1e-3 * ratio) {
-                extrapolate(ratio / (1.0 - ratio));
-                ++stats_.extrapolations;
-                previous_change = 0.0;
-                previous_ratio = 0.0;
-                continue;
-            }
-            previous_change = change;
-            previous_ratio = ratio;
+            ambient_correction();
         }
         return Status::ok();
     }
 
-    // Adds factor times the last sweep's change to every leaf's radiosity (never below its
-    // emission, so B stays physical), then pulls the hierarchy up again.
-    void extrapolate(double factor) {
+    // Stiff scenes (rho near 1 in closed rooms) converge like rho^k under plain Gauss-Seidel:
+    // the slow mode is the near-uniform "ambient" light. After each sweep, the light that is
+    // still on its way is estimated from the sweep's change of B and added at once, as Cohen
+    // et al.'s (1988) ambient term: an irradiance h common to all leaves with
+    //     h = sum_i A_i c_i dB_i / sum_i A_i (1 - rho_i c_i)      (per channel)
+    // (c_i the leaf's normalised link coverage, the share of its hemisphere its links see), and
+    // B_i += rho_i h. It is exact for a closed box of one reflectance (the change of a sweep is
+    // (1 - rho) of the remaining error there) and otherwise removes the uniform part of the
+    // error, which is the part that decays slowly; Gauss-Seidel removes the rest.
+    void ambient_correction() {
+        Vec3d numerator{}, denominator{};
         for (uint32_t e = 0; e < elements_.size(); ++e) {
-            if (!elements_.is_surface(e) || elements_.child_count(e) != 0) continue;
-            const Vec3f b = radiosity_[e] + change_[e] * float(factor);
-            radiosity_[e] = max(b, emission(e));
-            max_radiosity_[e] = radiosity_[e];
+            if (!is_leaf_surface(e)) continue;
+            const double a = elements_.area(e), c = row_sum_[e];
+            const Vec3f rho = reflectance(e);
+            for (int k = 0; k < 3; ++k) {
+                numerator[k] += a * c * change_[e][k];
+                denominator[k] += a * (1.0 - rho[k] * c);
+            }
+        }
+        Vec3f h{};
+        for (int k = 0; k < 3; ++k)
+            if (denominator[k] > 0.0) h[k] = float(numerator[k] / denominator[k]);
+        if (max_component(max(h, -h)) == 0.0f) return;
+        ++stats_.ambient_corrections;
+        for (uint32_t e = 0; e < elements_.size(); ++e) {
+            if (!is_leaf_surface(e)) continue;
+            radiosity_[e] = max(radiosity_[e] + reflectance(e) * h, emission(e));
         }
         pull_all(0);
+    }
+
+    double max_emission() const {
+        double e = 0.0;
+        for (const Material& m : scene_.materials)
+            e = std::max(e, kPi * double(max_component(m.emission)));
+        return e;
     }
 
     void pull_all(uint32_t e) {
@@ -480,7 +684,33 @@ private:
         for (const auto& list : links_) stats_.links += list.size();
         stats_.elements = 0;
         for (uint32_t e = 0; e < elements_.size(); ++e)
-            if (elements_.is_surface(e) && elements_.child_count(e) == 0) ++stats_.elements;
+            if (is_leaf_surface(e)) ++stats_.elements;
+        stats_.cut_short = cut_short_;
+    }
+
+    // The error estimate from the bounds: at each leaf, the sum of the transport gaps of the
+    // links that reach it (its own, its surface ancestors' and its clusters'), relative to the
+    // area-weighted mean irradiance.
+    void estimate_error() {
+        double gap_area = 0.0, h_area = 0.0, area = 0.0, worst = 0.0;
+        auto walk = [&](auto&& self, uint32_t e, double above) -> void {
+            double g = above;
+            for (const Link& l : links_[e]) g += transport_gap(l);
+            const uint32_t count = elements_.child_count(e);
+            if (count == 0 && elements_.is_surface(e)) {
+                const double a = elements_.area(e);
+                gap_area += a * g;
+                h_area += a * double(max_component(irradiance_[e]));
+                area += a;
+                worst = std::max(worst, g);
+                return;
+            }
+            for (uint32_t k = 0; k < count; ++k) self(self, elements_.child(e, k), g);
+        };
+        walk(walk, 0, 0.0);
+        const double mean_h = area > 0.0 ? h_area / area : 0.0;
+        stats_.error_estimate = mean_h > 0.0 ? gap_area / area / mean_h : 0.0;
+        stats_.error_estimate_max = mean_h > 0.0 ? worst / mean_h : 0.0;
     }
 
     const Scene& scene_;
@@ -488,21 +718,34 @@ private:
     RadiositySettings settings_;
     const Progress* progress_;
     ElementHierarchy elements_;
+    DirectLight direct_light_;
     const std::vector<TriangleSample> pattern_;        // sample points of surface links
     const std::vector<TriangleSample> dense_pattern_;  // the same, 4 x denser, for near pairs
-    std::vector<Vec3f> radiosity_, irradiance_, max_radiosity_;
-    std::vector<Vec3f> change_;  // per leaf: the change of B in the last sweep
+    // Per element id.
+    std::vector<Vec3f> radiosity_, irradiance_;
+    std::vector<Vec3f> b_lower_, b_upper_;  // bounds of B over the leaves below
+    std::vector<Vec3f> direct_;             // leaves: H from punctual lights and the sky
+    std::vector<float> direct_spread_;      // leaves: its spread over the element
+    std::vector<uint8_t> enclosed_;         // leaves: no escape direction found
+    std::vector<uint8_t> lit_;              // leaves: direct_ computed
+    std::vector<float> normaliser_;         // leaves: the energy normalisation factor
+    std::vector<float> coverage_;           // leaves: the last coverage pass
+    std::vector<float> row_sum_;            // leaves: coverage after normalisation, <= 1
+    std::vector<Vec3f> unit_;               // B = 1 everywhere, during a coverage pass
+    std::vector<Vec3f> change_;             // leaves: the change of B in the last sweep
     std::vector<std::vector<Link>> links_;  // by receiver element
     std::vector<PendingLight> pending_;
     std::vector<ShadowSegment> segments_;  // one link's shadow rays
     std::vector<double> kernel_;           // one link's point form factors
     std::vector<std::pair<Vec3f, uint32_t>> from_points_, to_points_;  // cluster link ends
     std::vector<uint8_t> visible_;
-    double max_emission_ = 0.0;
     float min_area_ = 0.0f;
     double sweep_change_ = 0.0;
     size_t links_examined_ = 0;
     bool cancelled_ = false;
+    bool cut_short_ = false;
+    bool has_solved_ = false;
+    Clock::time_point start_;
     RadiosityStats stats_;
 };
 
@@ -518,6 +761,10 @@ Status RadiositySettings::validate() const {
         return {StatusCode::kInvalidInput, "max_sweeps must be in [1, 1e6]"};
     if (max_refine_rounds < 1 || max_refine_rounds > 100)
         return {StatusCode::kInvalidInput, "max_refine_rounds must be in [1, 100]"};
+    if (sky_samples < 1 || sky_samples > 4096)
+        return {StatusCode::kInvalidInput, "sky_samples must be in [1, 4096]"};
+    if (!(max_seconds >= 0.0 && max_seconds <= 1e9))
+        return {StatusCode::kInvalidInput, "max_seconds must be in [0, 1e9]"};
     if (!is_valid_triangle_sample_count(form_factor_samples))
         return {StatusCode::kInvalidInput,
                 "form_factor_samples must be r * 4^k for r in {1, 3, 7, 12} (see sampling.h)"};
@@ -538,7 +785,7 @@ Expected<RadiositySolution> solve_radiosity(const Scene& scene, const ClusterTre
     if (Status s = settings.validate(); !s) return s;
     if (tree.empty() || tree.triangle_count() != scene.triangle_count())
         return Status(StatusCode::kInvalidInput, "the hierarchy does not belong to the scene");
-    if (!scene.has_emission())
+    if (!scene.has_emission() && !(settings.sky && settings.sky->emits()))
         return Status(StatusCode::kInvalidInput,
                       "the scene emits no light: give a material an emissive factor, or pass "
                       "emission overrides or a sky");

@@ -81,10 +81,20 @@ struct RadiosityStats {
     size_t links = 0;
     size_t elements = 0;            // surface elements that are leaves of the element tree
     size_t sweeps = 0;              // Gauss-Seidel sweeps over all solves
-    size_t extrapolations = 0;      // geometric-series extrapolations of stiff solves
+    size_t ambient_corrections = 0; // ambient-term corrections of stiff solves
     size_t refine_rounds = 0;
     size_t shadow_rays = 0;         // segments sent to the Visibility backend
     double final_change = 0.0;      // largest relative change of B in the last sweep
+    size_t direct_rays = 0;         // shadow and sky segments of the direct light
+    size_t enclosed_elements = 0;   // leaves no escape direction left (normalised to 1)
+    double normalisation_min = 1.0; // the range of the energy normalisation factors
+    double normalisation_max = 1.0;
+    // The error estimate from the link bounds: the area-weighted mean over the leaves of the
+    // summed transport gaps of the links reaching them, relative to the mean irradiance; and
+    // the largest leaf's gap, relative to the same mean.
+    double error_estimate = 0.0;
+    double error_estimate_max = 0.0;
+    bool cut_short = false;         // max_seconds ran out: refinement stopped early
 };
 
 struct RadiositySolution {
