@@ -25,7 +25,7 @@ constexpr double kPi = 3.14159265358979323846;
 // (eps 0.01, 2 cores, with the bound A_s / (pi d^2)): 0.1 -> 588k links, 12.5 s; 0.3 -> 369k
 // links, 7.7 s; 0.9 -> 249k links, 4.6 s; the mean white-wall irradiance moved by 4% between
 // 0.1 and 0.9.
-constexpr double kMaxClusterFormFactor = 0.01;
+constexpr double kMaxClusterFormFactor = 0.03;
 // The error-driven oracle weighs a link's bound gap by the receiver's reflectance (its error in
 // B is rho times its error in H) but never by less than this: the bake outputs H itself
 // ("lighting" = H / pi), which must be right on a black floor too.
@@ -37,10 +37,11 @@ constexpr float kMaxNormalisation = 1.5f;
 // A link gathers light at `receiver` from `sender`. For two surfaces, `coefficient` is the form
 // factor F_rs times visibility (H_r += coefficient * B_s). Where a cluster takes part, it is the
 // visibility alone, and the transport is directional and re-evaluated every sweep.
-// [t_lower, t_upper] bound the transport coefficient (F times V) anywhere on the receiver: for
-// two surfaces the range of the point form factor times visibility over the receiver's sample
-// points, for cluster links the conservative form-factor bounds (form_factor.h) times the
-// visibility estimate. The oracle and the error estimate use them with the sender's B bounds.
+// [t_lower, t_upper] bound the transport coefficient (F times V) anywhere on the receiver: the
+// form factor's range (for two surfaces over the receiver's sample points, for cluster links
+// the conservative bounds of form_factor.h) times the visibility interval ([1, 1] when every
+// sample segment got through, else [0, 1]). The oracle and the error estimate use them with the
+// sender's B bounds.
 struct Link {
     uint32_t sender;
     float coefficient;
@@ -75,6 +76,7 @@ public:
         for (int round = 0; round < settings_.max_refine_rounds; ++round) {
             ++stats_.refine_rounds;
             if (progress_) progress_->report("refine", double(round) / settings_.max_refine_rounds);
+            scale_ = refinement_scale();
             size_t refined = round == 0 ? refine_link(root, root) : refine_all();
             if (round > 0 && !out_of_time()) refined += refine_direct_light();
             if (cancelled_) return Status(StatusCode::kCancelled, "radiosity refinement cancelled");
@@ -254,14 +256,20 @@ private:
         const std::span<const uint8_t> visible = trace();
         double sum = 0.0, lo = INFINITY, hi = 0.0;
         size_t traced = 0;
+        bool all_visible = true;
         for (size_t k = 0; k < pattern.size(); ++k) {
             double value = 0.0;
-            if (kernel[k] > 0.0 && visible[traced++]) value = kernel[k];
+            if (kernel[k] > 0.0) {
+                if (visible[traced++]) value = kernel[k];
+                else all_visible = false;
+            }
             sum += pattern[k].weight * value;
-            lo = std::min(lo, value);
-            hi = std::max(hi, value);
+            lo = std::min(lo, kernel[k]);
+            hi = std::max(hi, kernel[k]);
         }
-        return Link{s, float(sum), float(lo), float(hi)};
+        // Samples prove no occlusion either way: visibility is [1, 1] only when every sample
+        // saw the sender, else [0, 1].
+        return Link{s, float(sum), all_visible ? float(lo) : 0.0f, float(hi)};
     }
 
     // Points on the surfaces of element e for cluster visibility: a surface's pattern points,
@@ -306,7 +314,12 @@ private:
             for (uint8_t x : visible) seen += x;
             v = visible.empty() ? 1.0f : float(seen) / float(visible.size());
         }
+        // The fraction v is taken as the transmittance (as Sillion's extinction estimate is),
+        // so the bounds are the form factor's times v; except when no segment got through,
+        // where light may still pass between the samples: [0, 1] then, so such a link is
+        // refined rather than dropped while it could carry much.
         const FormFactorBounds f = form_factor_range(r, s);
+        if (v == 0.0f) return Link{s, v, 0.0f, float(f.upper)};
         return Link{s, v, float(f.lower * v), float(f.upper * v)};
     }
 
@@ -324,6 +337,17 @@ private:
         return std::max(double(max_component(b_upper_[0])), 1e-30);
     }
 
+    // The scale eps is relative to: the brightest reflecting (non-emitting) leaf, once any is
+    // lit, so that a small bright lamp does not make every surface coarse; until then the
+    // brightest B of all (the emitters').
+    double refinement_scale() const {
+        double lit = 0.0;
+        for (uint32_t e = 0; e < elements_.size(); ++e)
+            if (is_leaf_surface(e) && max_component(emission(e)) == 0.0f)
+                lit = std::max(lit, double(max_component(radiosity_[e])));
+        return lit > 0.0 ? lit : largest_radiosity();
+    }
+
     // The gap between the upper and lower bound of the irradiance a link may carry to any
     // point of its receiver, per channel, the largest.
     double transport_gap(const Link& l) const {
@@ -332,17 +356,16 @@ private:
     }
 
     // The refinement oracle (DESIGN.md 5), relative to the largest radiosity in the scene.
-    //   kBf: the irradiance the link may carry, F * B_s (F the sampled estimate for two
-    //        surfaces, the upper bound where a cluster takes part). In classic BF the
-    //        receiver's reflectance is not a factor: a black floor must still be lit accurately.
+    //   kBf: the irradiance the link may carry, F * B_s, F the largest unoccluded point form
+    //        factor over the receiver's samples for two surfaces, the upper bound where a
+    //        cluster takes part (so a link whose samples are all blocked is still refined). As
+    //        in classic BF the receiver's reflectance is not a factor.
     //   kError: the gap between the link's upper and lower transport bounds, weighted by the
     //        receiver's reflectance (at least kMinReceiverWeight).
     bool should_refine(uint32_t r, const Link& l, bool both_surfaces) const {
-        const double threshold = settings_.eps * largest_radiosity();
-        if (settings_.oracle == RadiositySettings::Oracle::kBf) {
-            const double f = both_surfaces ? l.coefficient : l.t_upper;
-            return double(max_component(b_upper_[l.sender])) * f > threshold;
-        }
+        const double threshold = settings_.eps * scale_;
+        if (settings_.oracle == RadiositySettings::Oracle::kBf)
+            return double(max_component(b_upper_[l.sender])) * l.t_upper > threshold;
         const double weight = elements_.is_surface(r)
                                   ? std::max(kMinReceiverWeight, double(max_component(reflectance(r))))
                                   : 1.0;
@@ -382,7 +405,8 @@ private:
         // little light a near cluster link carries now (nothing yet, before the first solve),
         // it could carry unbounded gain later, so near links are always refined.
         const bool near_cluster_link =
-            !both_surfaces && link.t_upper > kMaxClusterFormFactor * link.coefficient;
+            !both_surfaces && link.coefficient > 0.0f &&
+            link.t_upper > kMaxClusterFormFactor * link.coefficient;
         const bool refine = !cut_short_ && (near_cluster_link || should_refine(r, link, both_surfaces));
         if (!refine || (!splittable(r) && !splittable(s))) {
             if (link.coefficient > 0.0f) links_[r].push_back(link);
@@ -445,7 +469,7 @@ private:
     // shadow edge, a spot's rim); their children get their own direct light.
     size_t refine_direct_light() {
         if (!direct_light_.has_lights()) return 0;
-        const double threshold = settings_.eps * largest_radiosity();
+        const double threshold = settings_.eps * scale_;
         size_t split = 0;
         const size_t n = elements_.size();
         for (uint32_t e = 0; e < n; ++e) {
@@ -741,6 +765,7 @@ private:
     std::vector<uint8_t> visible_;
     float min_area_ = 0.0f;
     double sweep_change_ = 0.0;
+    double scale_ = 1.0;  // refinement_scale() of the current round
     size_t links_examined_ = 0;
     bool cancelled_ = false;
     bool cut_short_ = false;

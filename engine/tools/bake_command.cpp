@@ -31,6 +31,7 @@
 #include "clusterbake/log.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
+#include "clusterbake/two_sided.h"
 
 namespace clusterbake::cli {
 namespace {
@@ -228,6 +229,7 @@ struct VertexValues {
 // vertices. The fit may undershoot next to a sharp change; H and B are >= 0 by definition, so
 // such values are clamped to 0 (and counted).
 VertexValues vertex_values(const Scene& scene, const RadiositySolution& solution,
+                           const std::vector<uint32_t>& output_element,
                            const std::vector<size_t>& vertex_counts, bool with_radiosity) {
     VertexValues out;
     out.values.objects.resize(scene.objects.size());
@@ -251,9 +253,9 @@ VertexValues vertex_values(const Scene& scene, const RadiositySolution& solution
     for (size_t i = 0; i < scene.objects.size(); ++i) {
         if (scene.objects[i].triangle_count == 0) continue;  // nothing drawn: left unbaked
         BakedVertexValues::Object& o = out.values.objects[i];
-        o.irradiance = fit(i, [&](uint32_t t) { return solution.triangle_irradiance(t); });
+        o.irradiance = fit(i, [&](uint32_t t) { return solution.irradiance[output_element[t]]; });
         if (with_radiosity)
-            o.radiosity = fit(i, [&](uint32_t t) { return solution.triangle_radiosity(t); });
+            o.radiosity = fit(i, [&](uint32_t t) { return solution.radiosity[output_element[t]]; });
     }
     return out;
 }
@@ -344,6 +346,18 @@ int run_bake(Args& args) {
     if (!light) return failed(light.status());
     if (Status s = check_scene_has_light(scene, light->sky, o.scene); !s) return failed(s);
 
+    // ---- two-sided: the solver is one-sided, so double-sided triangles get twins
+    start = std::chrono::steady_clock::now();
+    const TwoSidedScene two_sided = make_two_sided_scene(scene);
+    const Scene& solver_scene = two_sided.scene;
+    if (two_sided.twins() > 0)
+        stages.push_back({"two_sided", true, seconds_since(start),
+                          std::to_string(two_sided.twins()) +
+                              " triangle(s) of doubleSided materials: one twin each, facing the "
+                              "other way"});
+    else
+        stages.push_back({"two_sided", false, 0.0, "no doubleSided material"});
+
     // ---- hierarchy: load or build
     BuildSettings build_settings;
     build_settings.threads = o.threads;
@@ -351,7 +365,7 @@ int run_bake(Args& args) {
     start = std::chrono::steady_clock::now();
     if (!o.cache_dir.empty()) {
         Expected<ClusterCache::Result> cached =
-            ClusterCache(o.cache_dir).get_or_build(scene, build_settings, &bar.progress());
+            ClusterCache(o.cache_dir).get_or_build(solver_scene, build_settings, &bar.progress());
         if (!cached) return failed(cached.status());
         tree = std::move(cached->tree);
         warnings.insert(warnings.end(), cached->warnings.begin(), cached->warnings.end());
@@ -364,7 +378,8 @@ int run_bake(Args& args) {
                               "cache miss: built and stored as " + cached->path});
         }
     } else {
-        Expected<ClusterTree> built = build_cluster_tree(scene, build_settings, &bar.progress());
+        Expected<ClusterTree> built =
+            build_cluster_tree(solver_scene, build_settings, &bar.progress());
         if (!built) return failed(built.status());
         tree = std::move(*built);
         stages.push_back({"load", false, 0.0, "no --cache-dir"});
@@ -374,7 +389,8 @@ int run_bake(Args& args) {
 
     // ---- visibility
     start = std::chrono::steady_clock::now();
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(scene);
+    Expected<std::unique_ptr<EmbreeVisibility>> visibility =
+        EmbreeVisibility::create(solver_scene);
     if (!visibility) return failed(visibility.status());
     stages.push_back({"visibility", true, seconds_since(start),
                       "shadow rays for the solver's links (Embree scene)"});
@@ -390,14 +406,29 @@ int run_bake(Args& args) {
     start = std::chrono::steady_clock::now();
     bar.progress().report("solve", 0.0);
     Expected<RadiositySolution> solution =
-        solve_radiosity(scene, tree, solve_settings, &bar.progress());
+        solve_radiosity(solver_scene, tree, solve_settings, &bar.progress());
     if (!solution) return failed(solution.status());
     if (Status s = (*visibility)->status(); !s) return failed(s);
     bar.progress().report("solve", 1.0);
     char eps_text[32];
     std::snprintf(eps_text, sizeof eps_text, "%g", o.eps);
+    const RadiosityStats& stats = solution->stats;
     stages.push_back({"solve", true, seconds_since(start),
-                      std::string("always: hierarchical radiosity, eps ") + eps_text});
+                      std::string("always: hierarchical radiosity, eps ") + eps_text +
+                          (o.oracle == RadiositySettings::Oracle::kBf ? ", BF oracle"
+                                                                      : ", error-driven oracle") +
+                          (stats.cut_short ? "; cut short by --max-seconds" : "")});
+    {
+        std::string why;
+        if (!solver_scene.lights.empty())
+            why += std::to_string(solver_scene.lights.size()) + " punctual light(s)";
+        if (light->sky.emits()) why += std::string(why.empty() ? "" : " and ") + "a sky";
+        stages.push_back({"direct_light", !why.empty(), 0.0,
+                          why.empty() ? "no punctual light, no sky: only escape rays for the "
+                                        "energy normalisation"
+                                      : why + ": " + std::to_string(stats.direct_rays) +
+                                            " rays, part of the solve"});
+    }
     if (cancelled()) return kExitCancelled;
 
     // ---- export
@@ -408,7 +439,15 @@ int run_bake(Args& args) {
     Expected<std::vector<size_t>> counts = primitive_vertex_counts(*original, scene);
     if (!counts) return failed(counts.status());
     const bool radiance = o.output == ExportOptions::Output::kRadiance;
-    const VertexValues values = vertex_values(scene, *solution, *counts, radiance);
+    std::vector<Vec3f> solver_irradiance(solver_scene.triangle_count());
+    for (uint32_t t = 0; t < solver_irradiance.size(); ++t)
+        solver_irradiance[t] = solution->triangle_irradiance(t);
+    const std::vector<uint32_t> sides = output_sides(two_sided, solver_irradiance);
+    std::vector<uint32_t> output_element(sides.size());
+    for (uint32_t t = 0; t < sides.size(); ++t)
+        output_element[t] = solution->elements.element_of_triangle(sides[t]);
+    const VertexValues values =
+        vertex_values(scene, *solution, output_element, *counts, radiance);
     ExportOptions export_options;
     export_options.output = o.output;
     export_options.exposure = float(o.exposure);
@@ -427,7 +466,7 @@ int run_bake(Args& args) {
         stages.push_back({"probes", false, 0.0, "no --probes"});
     } else {
         start = std::chrono::steady_clock::now();
-        const ProbeResults probed = evaluate_probes(scene, tree, *solution, *probes);
+        const ProbeResults probed = evaluate_probes(solver_scene, tree, *solution, *probes);
         if (Status s = write_probe_values(o.probes_out, probed.irradiance); !s) return failed(s);
         written.paths.push_back(o.probes_out);
         if (probed.unmatched > 0)
@@ -479,7 +518,6 @@ int run_bake(Args& args) {
     if (!o.quiet)
         for (const std::string& w : warnings) log_warning(w);
 
-    const RadiosityStats& stats = solution->stats;
     const double total_seconds = seconds_since(total_start);
     const double rss = peak_rss_mb();
     if (!o.report.empty()) {
@@ -499,6 +537,22 @@ int run_bake(Args& args) {
         report["refine_rounds"] = stats.refine_rounds;
         report["shadow_rays"] = stats.shadow_rays;
         report["final_change"] = stats.final_change;
+        report["ambient_corrections"] = stats.ambient_corrections;
+        report["direct_rays"] = stats.direct_rays;
+        report["enclosed_elements"] = stats.enclosed_elements;
+        report["normalisation"] = {{"min", stats.normalisation_min},
+                                   {"max", stats.normalisation_max}};
+        report["error_estimate"] = stats.error_estimate;
+        report["error_estimate_max"] = stats.error_estimate_max;
+        report["cut_short"] = stats.cut_short;
+        report["max_seconds"] = o.max_seconds;
+        report["oracle"] = o.oracle == RadiositySettings::Oracle::kBf ? "bf" : "error";
+        report["mesh"] = o.mesh;
+        report["double_sided_twins"] = two_sided.twins();
+        report["punctual_lights"] = solver_scene.lights.size();
+        report["sky"] = light->sky.kind() == Sky::Kind::kNone       ? "none"
+                        : light->sky.kind() == Sky::Kind::kConstant ? "constant"
+                                                                    : "map";
         report["peak_rss_mb"] = rss;
         report["eps"] = o.eps;
         report["output"] = radiance ? "radiance" : "lighting";

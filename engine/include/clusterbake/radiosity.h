@@ -16,19 +16,36 @@
 //     position) pairs of its links down to its surfaces, each of which weighs them by its own
 //     cosine and distance (the paper's two-traversal gather).
 //
-// Current scope (first version): every surface is treated as one-sided (front = CCW), the
-// refinement oracle is BF (Hanrahan et al. 1991), and visibility is "all visible" unless a
-// Visibility backend is given. The error-driven oracle, double-sided surfaces, punctual lights
-// and the sky are still to come (see the solver issue).
+// Refinement oracles (RadiositySettings::oracle): error-driven (default) and BF. Each link keeps
+// bounds [t_lower, t_upper] on its transport coefficient (form-factor range times a visibility
+// interval, radiosity.cpp says how); with the sender's B bounds (min and max B of the leaves
+// below, propagated like B) they bound the irradiance the link carries, and a link whose gap,
+// weighted by the receiver's reflectance (at least 0.25), exceeds eps times the brightest
+// reflecting surface's B is refined. The same gaps summed per leaf give the error estimate.
 //
-// Known accuracy limit, measured on a closed unit box of 192 triangles at eps = 0.01: the
-// transport over-delivers by 0.3% (one bounce, rho = 0) to 1.1% (rho = 0.9) per bounce, so the
-// absorbed / emitted balance is 1.003 at rho 0, 1.023 at rho 0.6 and 1.12 at rho 0.9. Coarse
-// links apply a receiver-sampled form factor to all of the receiver's children, and sampling
-// misses the kernel's peak along shared edges; cluster links add their oriented-point error
-// (about a quarter of the excess). Stiff scenes amplify any such excess by 1 / (1 - rho), so
-// the furnace at rho >= 0.99 needs transport that conserves energy by construction (element
-// form factors integrated to ~1e-6, conservative cluster transfers).
+// Direct light (direct_light.h): punctual lights and the sky are evaluated per leaf with shadow
+// rays and added to its gathered irradiance, so they bounce; leaves across which punctual light
+// changes by more than the threshold are split.
+//
+// Energy normalisation. Coarse links, the receiver-sampled form factors and the cluster
+// transfers' oriented-point approximation do not sum exactly to the hemisphere a point sees;
+// measured on a closed unit box, the raw transport over-delivered by 0.3% (one bounce) to 1.1%
+// per bounce, which a stiff scene amplifies by 1 / (1 - rho) (12% at rho 0.9). So after each
+// refinement a coverage pass gathers with B = 1 everywhere: each leaf's coverage c is what its
+// links see of its hemisphere. A leaf none of whose escape rays (direct_light.h) leaves the
+// scene is enclosed, its true coverage is 1, and its gathered irradiance is scaled by 1 / c
+// (within [1/1.5, 1.5]); any other leaf is only capped at c <= 1. No leaf can then gather more
+// than its hemisphere, which keeps stiff scenes stable, and a closed furnace comes out exact
+// (B = E / (1 - rho) to 4e-4 at rho 0.9999). The cost: the rescale is per leaf, so where coarse
+// links from surfaces that never carry light (black walls) over-cover a leaf, it takes a little
+// from the leaf's real light too (0.6% of the emitted power with black walls, measured).
+//
+// Stiff convergence: after each Gauss-Seidel sweep an ambient term (Cohen et al. 1988) adds the
+// light still under way, estimated from the sweep's change (radiosity.cpp, ambient_correction):
+// a closed box at rho 0.999 converges in 11 sweeps, 0.9999 in 9.
+//
+// Scope: one-sided surfaces only (front = CCW); two_sided.h makes twins of double-sided ones
+// before the solve. Refinement and solve are single-threaded; the direct light is TBB-parallel.
 #pragma once
 
 #include <cstdint>

@@ -1,0 +1,37 @@
+// Double-sided surfaces (glTF doubleSided, DESIGN.md 3) for the solver, which is one-sided:
+// every triangle of a double-sided material gets a twin with the opposite winding, so each side
+// gathers, reflects and emits on its own, and light on one side of a wall never shows on the
+// other. Shadow rays are unaffected: a twin coincides with its triangle, and segment ends ignore
+// coincident geometry (visibility.h).
+//
+// The output is per input triangle, so each one takes one of its two sides: the one that
+// receives more light (the larger area-averaged irradiance, summed over the channels). For a
+// room seen from inside that is the inside; for a thin leaf lit from above, the top. A vertex
+// colour cannot hold two sides; this keeps the side a viewer most likely looks at.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "clusterbake/scene.h"
+
+namespace clusterbake {
+
+struct TwoSidedScene {
+    // The input's triangles [0, n) in their order, then the twins. Materials, lights, camera and
+    // objects are the input's; objects cover only [0, n), so code that walks objects (export,
+    // preview) sees the input triangles alone.
+    Scene scene;
+    std::vector<uint32_t> source_triangle;  // per triangle of `scene`: the input triangle
+    std::vector<uint32_t> twin;             // per input triangle: its twin, or UINT32_MAX
+    size_t twins() const { return scene.triangle_count() - twin.size(); }
+};
+
+TwoSidedScene make_two_sided_scene(const Scene& input);
+
+// Per input triangle, the triangle of the two-sided scene whose side is output: the triangle
+// itself, or its twin where the twin receives more (irradiance per triangle of `two_sided`).
+std::vector<uint32_t> output_sides(const TwoSidedScene& two_sided,
+                                   const std::vector<Vec3f>& triangle_irradiance);
+
+}  // namespace clusterbake
