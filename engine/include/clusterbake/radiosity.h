@@ -66,9 +66,10 @@ struct RadiositySettings {
     // transport; the default), or kBf, BF refinement (Hanrahan et al. 1991), for comparison.
     enum class Oracle { kError, kBf };
     Oracle oracle = Oracle::kError;
-    // BF refinement threshold: a link is refined while F_upper * B_sender (the irradiance it may
-    // carry; the output is irradiance, so the receiver's reflectance is left out) exceeds
-    // eps times the largest radiosity in the scene. Range (0, 1]. Default 0.01.
+    // Refinement threshold, relative to the B of the brightest reflecting surface (of the
+    // emitters' before any is lit): the error-driven oracle refines a link while its weighted
+    // bound gap exceeds eps times that, BF while F_upper * B_sender does. Range (0, 1].
+    // Default 0.01.
     double eps = 0.01;
     // Surface elements are not split below this fraction of the scene's total area. (0, 1].
     double min_area_fraction = 1e-5;
