@@ -337,15 +337,17 @@ private:
         return std::max(double(max_component(b_upper_[0])), 1e-30);
     }
 
-    // The scale eps is relative to: the brightest reflecting (non-emitting) leaf, once any is
-    // lit, so that a small bright lamp does not make every surface coarse; until then the
-    // brightest B of all (the emitters').
+    // The scale eps is relative to: the area-weighted mean B of the reflecting (non-emitting)
+    // leaves once any is lit, so that neither a small bright lamp nor a hot spot right next to
+    // it makes every other surface coarse; until then the brightest B of all (the emitters').
     double refinement_scale() const {
-        double lit = 0.0;
+        double sum = 0.0, area = 0.0;
         for (uint32_t e = 0; e < elements_.size(); ++e)
-            if (is_leaf_surface(e) && max_component(emission(e)) == 0.0f)
-                lit = std::max(lit, double(max_component(radiosity_[e])));
-        return lit > 0.0 ? lit : largest_radiosity();
+            if (is_leaf_surface(e) && max_component(emission(e)) == 0.0f) {
+                sum += double(elements_.area(e)) * max_component(radiosity_[e]);
+                area += elements_.area(e);
+            }
+        return sum > 0.0 ? sum / area : largest_radiosity();
     }
 
     // The gap between the upper and lower bound of the irradiance a link may carry to any
