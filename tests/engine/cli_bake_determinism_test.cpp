@@ -1,0 +1,193 @@
+// `clusterbake bake` as a real subprocess (run_process.h):
+//   (a) determinism: the bundled samples (cornell_box, furnished_room) baked twice with the same
+//       options give byte-identical GLB files, at the default thread count and with --threads 1
+//       and --threads 2 (each twice);
+//   (b) every scene under CLUSTERBAKE_SHARED_SCENES (../shared/scenes; skipped when absent)
+//       bakes: exit 0, and every _IRRADIANCE value of the output is finite and >= 0, every
+//       COLOR_0 value in [0, 1]. Each scene's bake time is printed.
+// The binary comes from $CLUSTERBAKE_CLI, else from beside the test binary; the tests skip when
+// neither exists. Every test works in its own temporary directory whose name contains a space.
+#include <gtest/gtest.h>
+#include <tiny_gltf.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "cli_fixture.h"
+#include "parse_glb.h"
+#include "run_process.h"
+
+namespace clusterbake {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::ProcessResult;
+using testing::describe;
+using testing::read_text;
+
+// Far above what any bake here needs (the slowest shared scene takes seconds in a release
+// build); only a hang trips it.
+constexpr std::chrono::seconds kTimeout{600};
+
+std::vector<uint8_t> read_bytes(const fs::path& file) {
+    const std::string text = read_text(file);
+    return {text.begin(), text.end()};
+}
+
+class CliBakeDeterminism : public testing::CliFixture {
+protected:
+    CliBakeDeterminism() : CliFixture("bake determinism", kTimeout) {}
+
+    fs::path sample(const std::string& name) const {
+        const fs::path out = path(name + " sample.glb");
+        const ProcessResult r = run({"sample", name, out.string()});
+        EXPECT_EQ(r.exit_code, 0) << describe(r);
+        return out;
+    }
+
+    // Bakes `scene` with `extra` options into `out` and returns the output's bytes (empty on
+    // failure, recorded).
+    std::vector<uint8_t> bake(const fs::path& scene, const std::string& out,
+                              std::vector<std::string> extra) const {
+        std::vector<std::string> args{"bake", scene.string(), "-o", path(out).string(),
+                                      "--quiet"};
+        args.insert(args.end(), extra.begin(), extra.end());
+        const ProcessResult r = run(args);
+        EXPECT_EQ(r.exit_code, 0) << describe(r);
+        if (r.exit_code != 0) return {};
+        return read_bytes(path(out));
+    }
+
+    // Same options twice, byte-identical; returns the first run's bytes.
+    std::vector<uint8_t> bake_twice(const fs::path& scene, const std::string& tag,
+                                    const std::vector<std::string>& extra) const {
+        SCOPED_TRACE(scene.filename().string() + " " + tag);
+        const std::vector<uint8_t> first = bake(scene, tag + " first.glb", extra);
+        const std::vector<uint8_t> second = bake(scene, tag + " second.glb", extra);
+        EXPECT_FALSE(first.empty());
+        EXPECT_EQ(first.size(), second.size());
+        EXPECT_TRUE(first == second) << "two bakes with the same options differ";
+        return first;
+    }
+
+    void check_sample(const std::string& name) {
+        const fs::path scene = sample(name);
+        ASSERT_TRUE(fs::is_regular_file(scene));
+        bake_twice(scene, "default", {});
+        const std::vector<uint8_t> one = bake_twice(scene, "threads 1", {"--threads", "1"});
+        const std::vector<uint8_t> two = bake_twice(scene, "threads 2", {"--threads", "2"});
+        // --threads 1 against --threads 2: the solve's refinement and Gauss-Seidel are
+        // single-threaded, the direct light is TBB-parallel with per-element results and the
+        // cluster build does not depend on the thread count (cluster_build.h), so these match
+        // too (measured: byte-identical for both samples).
+        EXPECT_TRUE(one == two) << name << ": --threads 1 and --threads 2 differ";
+    }
+};
+
+TEST_F(CliBakeDeterminism, CornellBoxSampleBakesByteIdentically) { check_sample("cornell_box"); }
+
+TEST_F(CliBakeDeterminism, FurnishedRoomSampleBakesByteIdentically) {
+    check_sample("furnished_room");
+}
+
+// FLOAT accessor values, flattened (any VEC type); empty for other component types.
+std::vector<float> read_floats(const tinygltf::Model& m, int index, int& components) {
+    const tinygltf::Accessor& a = m.accessors[size_t(index)];
+    components = tinygltf::GetNumComponentsInType(uint32_t(a.type));
+    if (a.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || a.bufferView < 0 || a.count == 0 ||
+        components <= 0)
+        return {};
+    const tinygltf::BufferView& v = m.bufferViews[size_t(a.bufferView)];
+    const size_t element = 4 * size_t(components);
+    const size_t stride = v.byteStride ? v.byteStride : element;
+    const std::vector<unsigned char>& data = m.buffers[size_t(v.buffer)].data;
+    const size_t end = v.byteOffset + a.byteOffset + stride * (a.count - 1) + element;
+    EXPECT_LE(end, data.size());
+    if (end > data.size()) return {};
+    std::vector<float> out(a.count * size_t(components));
+    for (size_t i = 0; i < a.count; ++i)
+        std::memcpy(&out[i * size_t(components)],
+                    data.data() + v.byteOffset + a.byteOffset + i * stride, element);
+    return out;
+}
+
+std::vector<fs::path> shared_scenes(const fs::path& root) {
+    std::vector<fs::path> scenes;
+    std::error_code ec;
+    for (auto it = fs::recursive_directory_iterator(root, ec);
+         !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+        const std::string ext = it->path().extension().string();
+        if (it->is_regular_file() && (ext == ".gltf" || ext == ".glb"))
+            scenes.push_back(it->path());
+    }
+    std::sort(scenes.begin(), scenes.end());
+    return scenes;
+}
+
+// Every shared scene bakes (sky 1,1,1; the Cornell box with its light instead), eps 0.05.
+// Measured in a release build, 2 cores: every scene bakes in seconds at eps 0.05, so none needs
+// a coarser eps (times are printed per scene).
+TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
+    const fs::path root = CLUSTERBAKE_SHARED_SCENES;
+    if (!fs::is_directory(root)) GTEST_SKIP() << "shared scenes folder missing: " << root;
+    const std::vector<fs::path> scenes = shared_scenes(root);
+    if (scenes.empty()) GTEST_SKIP() << "no .gltf/.glb under " << root;
+    int index = 0;
+    for (const fs::path& scene : scenes) {
+        SCOPED_TRACE(scene.string());
+        const std::string out = "shared " + std::to_string(index++) + ".glb";
+        std::vector<std::string> args{"bake", scene.string(), "-o", path(out).string(),
+                                      "--eps", "0.05", "--quiet"};
+        const bool cornell = scene.filename().string().find("CornellBox") != std::string::npos;
+        if (cornell) {
+            args.insert(args.end(), {"--emission", "Light=17,12,4"});
+        } else {
+            args.insert(args.end(), {"--sky", "1,1,1"});
+        }
+        const auto start = std::chrono::steady_clock::now();
+        const ProcessResult r = run(args);
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        std::printf("[  scene   ] %s: exit %d, %.2f s\n",
+                    fs::relative(scene, root).string().c_str(), r.exit_code, seconds);
+        std::fflush(stdout);
+        EXPECT_EQ(r.exit_code, 0) << describe(r);
+        if (r.exit_code != 0) continue;
+
+        const tinygltf::Model model = testing::parse_glb(read_bytes(path(out)));
+        size_t irradiance_values = 0, bad_irradiance = 0, bad_color = 0;
+        for (const tinygltf::Mesh& mesh : model.meshes) {
+            for (const tinygltf::Primitive& p : mesh.primitives) {
+                const auto irr = p.attributes.find("_IRRADIANCE");
+                EXPECT_NE(irr, p.attributes.end()) << "a primitive of mesh '" << mesh.name
+                                                   << "' has no _IRRADIANCE";
+                if (irr != p.attributes.end()) {
+                    int components = 0;
+                    const std::vector<float> values = read_floats(model, irr->second, components);
+                    EXPECT_FALSE(values.empty()) << "_IRRADIANCE of mesh '" << mesh.name << "'";
+                    irradiance_values += values.size();
+                    for (float v : values) bad_irradiance += !(std::isfinite(v) && v >= 0.0f);
+                }
+                const auto color = p.attributes.find("COLOR_0");
+                if (color != p.attributes.end()) {
+                    int components = 0;
+                    // Normalized integer colours are in [0, 1] by construction.
+                    for (float v : read_floats(model, color->second, components))
+                        bad_color += !(std::isfinite(v) && v >= 0.0f && v <= 1.0f);
+                }
+            }
+        }
+        EXPECT_GT(irradiance_values, 0u);
+        EXPECT_EQ(bad_irradiance, 0u) << "non-finite or negative _IRRADIANCE values";
+        EXPECT_EQ(bad_color, 0u) << "COLOR_0 values outside [0, 1]";
+    }
+}
+
+}  // namespace
+}  // namespace clusterbake
