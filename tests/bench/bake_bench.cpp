@@ -20,7 +20,10 @@
 //      t(100k) / t(10k) no worse than n log n's ratio.
 //   d) the gas station of ../shared under Sky::constant({1,1,1}) (skipped when absent).
 //
-//   build-bench/bake_bench [--scenes DIR]
+//   build-bench/bake_bench [--eps X] [--scenes DIR]
+// --eps overrides RadiositySettings::eps for every bake (default: the solver's default, 0.01).
+// Measured on a loaded 2-core machine: at the default eps the 10k scene alone took 87 s, so the
+// default run does NOT fit in 5 minutes; --eps 0.1 is the quick run.
 #include <embree3/rtcore.h>
 #include <sys/resource.h>
 
@@ -196,6 +199,8 @@ struct BakeResult {
     std::unique_ptr<EmbreeVisibility> visibility;  // kept for the replay
 };
 
+double g_eps = RadiositySettings{}.eps;
+
 BakeResult bake(const Scene& input, const Sky* sky, bool keep) {
     BakeResult r;
     r.triangles = input.triangle_count();
@@ -218,6 +223,7 @@ BakeResult bake(const Scene& input, const Sky* sky, bool keep) {
     RadiositySettings settings;
     settings.visibility = &timed;
     settings.sky = sky;
+    settings.eps = g_eps;
     Expected<RadiositySolution> solution = solve_radiosity(scene, *tree, settings);
     const double t3 = now_seconds();
     if (!solution) {
@@ -316,8 +322,10 @@ int main(int argc, char** argv) {
     for (int i = 1; i < argc; ++i) {
         if (std::strcmp(argv[i], "--scenes") == 0 && i + 1 < argc) {
             scenes_dir = argv[++i];
+        } else if (std::strcmp(argv[i], "--eps") == 0 && i + 1 < argc) {
+            g_eps = std::atof(argv[++i]);
         } else {
-            std::fprintf(stderr, "usage: %s [--scenes DIR]   (env CLUSTERBAKE_BENCH_1M=1 adds 1M)\n",
+            std::fprintf(stderr, "usage: %s [--eps X] [--scenes DIR]   (env CLUSTERBAKE_BENCH_1M=1 adds 1M)\n",
                          argv[0]);
             return 2;
         }
@@ -325,9 +333,9 @@ int main(int argc, char** argv) {
     const char* env_1m = std::getenv("CLUSTERBAKE_BENCH_1M");
     const bool with_1m = env_1m && std::strcmp(env_1m, "1") == 0;
     std::printf("command: %s%s\n", with_1m ? "CLUSTERBAKE_BENCH_1M=1 " : "", command_line.c_str());
-    std::printf("bake bench: default RadiositySettings (eps %g), EmbreeVisibility wrapped in a "
+    std::printf("bake bench: RadiositySettings eps %g (default %g), EmbreeVisibility wrapped in a "
                 "timing decorator; all threads\n",
-                RadiositySettings{}.eps);
+                g_eps, RadiositySettings{}.eps);
 
     // c) scaling (and b) per scene).
     std::vector<size_t> sizes = {10'000, 30'000, 100'000};
