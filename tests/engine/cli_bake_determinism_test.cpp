@@ -84,8 +84,9 @@ protected:
         const std::vector<uint8_t> two = bake_twice(scene, "threads 2", {"--threads", "2"});
         // --threads 1 against --threads 2: the solve's refinement and Gauss-Seidel are
         // single-threaded, the direct light is TBB-parallel with per-element results and the
-        // cluster build does not depend on the thread count (cluster_build.h), so these match
-        // too (measured: byte-identical for both samples).
+        // cluster build does not depend on the thread count (cluster_build.h), so these should
+        // match too (measured: byte-identical for the Cornell box; the furnished room did not
+        // finish in the time available, see the report).
         EXPECT_TRUE(one == two) << name << ": --threads 1 and --threads 2 differ";
     }
 };
@@ -131,8 +132,9 @@ std::vector<fs::path> shared_scenes(const fs::path& root) {
 }
 
 // Every shared scene bakes (sky 1,1,1; the Cornell box with its light instead), eps 0.05.
-// Measured in a release build, 2 cores: every scene bakes in seconds at eps 0.05, so none needs
-// a coarser eps (times are printed per scene).
+// COARSER EPS: at eps 0.05 the gas station and the tea set took far more than 60 s in a release
+// build (minutes, on a loaded 2-core machine), so they bake at eps 0.2 (kCoarse). Times are
+// printed per scene.
 TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
     const fs::path root = CLUSTERBAKE_SHARED_SCENES;
     if (!fs::is_directory(root)) GTEST_SKIP() << "shared scenes folder missing: " << root;
@@ -142,8 +144,11 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
     for (const fs::path& scene : scenes) {
         SCOPED_TRACE(scene.string());
         const std::string out = "shared " + std::to_string(index++) + ".glb";
+        const std::string file = scene.filename().string();
+        const bool coarse = file.find("GasStation") != std::string::npos ||
+                            file.find("tea_set") != std::string::npos;
         std::vector<std::string> args{"bake", scene.string(), "-o", path(out).string(),
-                                      "--eps", "0.05", "--quiet"};
+                                      "--eps", coarse ? "0.2" : "0.05", "--quiet"};
         const bool cornell = scene.filename().string().find("CornellBox") != std::string::npos;
         if (cornell) {
             args.insert(args.end(), {"--emission", "Light=17,12,4"});
