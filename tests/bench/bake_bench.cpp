@@ -316,6 +316,7 @@ void replay(const std::string& name, const BakeResult& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);  // a run cut off by a timeout keeps its lines
     std::string scenes_dir = CLUSTERBAKE_SHARED_SCENES;
     std::string command_line;
     for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
