@@ -33,6 +33,8 @@ if(CLUSTERBAKE_SANITIZE)
   target_compile_options(clusterbake_flags INTERFACE
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(clusterbake_flags INTERFACE -fsanitize=address,undefined)
+  # Tests that bake whole scenes skip themselves here: 10x slower, they would not fit in CI.
+  target_compile_definitions(clusterbake_flags INTERFACE CLUSTERBAKE_SANITIZED=1)
 endif()
 
 if(CLUSTERBAKE_FUZZ)

@@ -8,6 +8,8 @@
 // The binary comes from $CLUSTERBAKE_CLI, else from beside the test binary; the tests skip when
 // neither exists. Every test works in its own temporary directory whose name contains a space.
 #include <gtest/gtest.h>
+
+#include <cstdlib>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -94,6 +96,9 @@ protected:
 TEST_F(CliBakeDeterminism, CornellBoxSampleBakesByteIdentically) { check_sample("cornell_box"); }
 
 TEST_F(CliBakeDeterminism, FurnishedRoomSampleBakesByteIdentically) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "whole-scene bakes run in the release build only (10x slower here)";
+#endif
     check_sample("furnished_room");
 }
 
@@ -136,6 +141,9 @@ std::vector<fs::path> shared_scenes(const fs::path& root) {
 // build (minutes, on a loaded 2-core machine), so they bake at eps 0.2 (kCoarse). Times are
 // printed per scene.
 TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "whole-scene bakes run in the release build only (10x slower here)";
+#endif
     const fs::path root = CLUSTERBAKE_SHARED_SCENES;
     if (!fs::is_directory(root)) GTEST_SKIP() << "shared scenes folder missing: " << root;
     const std::vector<fs::path> scenes = shared_scenes(root);
@@ -147,6 +155,11 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
         const std::string file = scene.filename().string();
         const bool coarse = file.find("GasStation") != std::string::npos ||
                             file.find("tea_set") != std::string::npos;
+        // The two big scenes take minutes even at eps 0.2: only when asked for.
+        if (coarse && !std::getenv("CLUSTERBAKE_SLOW_TESTS")) {
+            std::printf("  %s: skipped (set CLUSTERBAKE_SLOW_TESTS=1 to bake it)\n", file.c_str());
+            continue;
+        }
         std::vector<std::string> args{"bake", scene.string(), "-o", path(out).string(),
                                       "--eps", coarse ? "0.2" : "0.05", "--quiet"};
         const bool cornell = scene.filename().string().find("CornellBox") != std::string::npos;
