@@ -50,8 +50,8 @@ constexpr std::string_view kUsage =
     "                    (default 0.01; smaller is finer and slower)\n"
     "  --oracle          which links to refine: error = where the bounds on a link's transport\n"
     "                    are too far apart (default), bf = BF refinement (for comparison)\n"
-    "  --mesh            refined = the solver's elements become the triangles (crack-free),\n"
-    "                    original = the input topology, vertex values L2-fitted (default)\n"
+    "  --mesh            original = the input topology, vertex values L2-fitted (default);\n"
+    "                    refined (the elements as triangles) is not written yet\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
     "                    the reflected radiance), radiance = B / pi (the final look)\n"
     "  --emission        set the emitted radiance Le (glTF nits, linear RGB) of every material\n"
@@ -511,6 +511,9 @@ int run_bake(Args& args) {
         if (cancelled()) return kExitCancelled;
     }
     bar.finish();
+    if (o.mesh == "refined")
+        warnings.push_back("--mesh refined is not written yet: the output keeps the original "
+                           "topology (--mesh original)");
     if (values.clamped > 0)
         warnings.push_back(std::to_string(values.clamped) +
                            " vertex value channel(s) undershot 0 in the least-squares fit next "
@@ -547,7 +550,7 @@ int run_bake(Args& args) {
         report["cut_short"] = stats.cut_short;
         report["max_seconds"] = o.max_seconds;
         report["oracle"] = o.oracle == RadiositySettings::Oracle::kBf ? "bf" : "error";
-        report["mesh"] = o.mesh;
+        report["mesh"] = "original";  // the refined writer is not wired in yet (warned)
         report["double_sided_twins"] = two_sided.twins();
         report["punctual_lights"] = solver_scene.lights.size();
         report["sky"] = light->sky.kind() == Sky::Kind::kNone       ? "none"
