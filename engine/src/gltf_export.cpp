@@ -10,6 +10,7 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -21,15 +22,17 @@
 
 #include "atomic_write.h"
 #include "clusterbake/check.h"
+#include "clusterbake/refined_mesh.h"
 #include "glb_container.h"
+#include "gltf_validate.h"
 
 namespace clusterbake {
 namespace {
 
 using nlohmann::json;
 
-constexpr int kUnsignedShort = 5123, kFloat = 5126;
-constexpr int kArrayBuffer = 34962;
+constexpr int kUnsignedShort = 5123, kUnsignedInt = 5125, kFloat = 5126;
+constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
 constexpr const char* kUnlit = "KHR_materials_unlit";
 
 Status invalid(std::string message) { return {StatusCode::kInvalidInput, std::move(message)}; }
@@ -45,20 +48,24 @@ const json& array_of(const json& doc, const char* key) {
     return it != doc.end() && it->is_array() ? *it : empty;
 }
 
+// A non-negative integer, or false.
+bool to_index(const json& value, uint64_t* out) {
+    if (value.is_number_unsigned()) {
+        *out = value.get<uint64_t>();
+        return true;
+    }
+    if (value.is_number_integer() && value.get<int64_t>() >= 0) {
+        *out = uint64_t(value.get<int64_t>());
+        return true;
+    }
+    return false;
+}
+
 // A non-negative integer property, or false.
 bool get_index(const json& object, const char* key, uint64_t* out) {
     if (!object.is_object()) return false;
     const auto it = object.find(key);
-    if (it == object.end()) return false;
-    if (it->is_number_unsigned()) {
-        *out = it->get<uint64_t>();
-        return true;
-    }
-    if (it->is_number_integer() && it->get<int64_t>() >= 0) {
-        *out = uint64_t(it->get<int64_t>());
-        return true;
-    }
-    return false;
+    return it != object.end() && to_index(*it, out);
 }
 
 void align(std::vector<uint8_t>& bin, size_t alignment) {
@@ -155,10 +162,11 @@ Status locate_objects(const json& doc, const Scene& scene, std::vector<ObjectRef
     return Status::ok();
 }
 
-Status check_values(const std::vector<Vec3f>& v, size_t count, const std::string& loc) {
+Status check_values(const std::vector<Vec3f>& v, size_t count, const std::string& loc,
+                    const char* of = "a primitive of") {
     if (v.size() != count)
-        return invalid(loc + ": " + std::to_string(v.size()) +
-                       " values for a primitive of " + std::to_string(count) + " vertices");
+        return invalid(loc + ": " + std::to_string(v.size()) + " values for " + of + " " +
+                       std::to_string(count) + " vertices");
     for (size_t i = 0; i < v.size(); ++i)
         if (!is_finite(v[i])) return invalid(loc + "[" + std::to_string(i) + "]: not finite");
     return Status::ok();
@@ -367,8 +375,7 @@ public:
         std::vector<float> data(v.size() * 3);
         for (size_t i = 0; i < v.size(); ++i)
             data[i * 3] = v[i].x, data[i * 3 + 1] = v[i].y, data[i * 3 + 2] = v[i].z;
-        const size_t view = add_view(data.data(), data.size() * 4, 0);
-        return add_accessor(view, kFloat, false, v.size());
+        return add_floats(data, "VEC3", 3);
     }
 
     // UNSIGNED_SHORT normalized VEC3 with byteStride 8: vertex attribute elements must start
@@ -377,8 +384,43 @@ public:
         std::vector<uint16_t> data(v.size() * 4, 0);
         for (size_t i = 0; i < v.size(); ++i)
             for (int c = 0; c < 3; ++c) data[i * 4 + size_t(c)] = encode_unorm16(v[i][c]);
-        const size_t view = add_view(data.data(), data.size() * 2, 8);
-        return add_accessor(view, kUnsignedShort, true, v.size());
+        const size_t view = add_view(data.data(), data.size() * 2, 8, kArrayBuffer);
+        return add_accessor(view, kUnsignedShort, true, v.size(), "VEC3");
+    }
+
+    // FLOAT of `type` (components floats an element), tightly packed (always 4-byte aligned).
+    size_t add_floats(const std::vector<float>& data, const char* type, size_t components) {
+        const size_t view = add_view(data.data(), data.size() * 4, 0, kArrayBuffer);
+        return add_accessor(view, kFloat, false, data.size() / components, type);
+    }
+
+    // Elements of any layout, copied as they are; the stride pads them to 4 bytes.
+    size_t add_elements(const std::vector<uint8_t>& elements, size_t element_bytes,
+                        int component, const std::string& type, bool normalized) {
+        const size_t stride = (element_bytes + 3) / 4 * 4;
+        const size_t count = elements.size() / element_bytes;
+        std::vector<uint8_t> data(count * stride, 0);
+        for (size_t i = 0; i < count; ++i)
+            std::memcpy(data.data() + i * stride, elements.data() + i * element_bytes,
+                        element_bytes);
+        const size_t view = add_view(data.data(), data.size(),
+                                     stride == element_bytes ? 0 : int(stride), kArrayBuffer);
+        return add_accessor(view, component, normalized, count, type);
+    }
+
+    // Triangle indices: UNSIGNED_SHORT when every index is below 65535 (the largest value of
+    // a type is not allowed, glTF 2.0 section 3.7.2.1), else UNSIGNED_INT.
+    size_t add_indices(const std::vector<uint32_t>& indices, size_t vertex_count) {
+        size_t view = 0;
+        int component = kUnsignedInt;
+        if (vertex_count < 65535) {
+            std::vector<uint16_t> narrow(indices.begin(), indices.end());
+            view = add_view(narrow.data(), narrow.size() * 2, 0, kElementArrayBuffer);
+            component = kUnsignedShort;
+        } else {
+            view = add_view(indices.data(), indices.size() * 4, 0, kElementArrayBuffer);
+        }
+        return add_accessor(view, component, false, indices.size(), "SCALAR");
     }
 
     static uint16_t encode_unorm16(float v) {
@@ -387,20 +429,21 @@ public:
     }
 
 private:
-    size_t add_view(const void* data, size_t bytes, int stride) {
+    size_t add_view(const void* data, size_t bytes, int stride, int target) {
         align(bin_, 4);
         json view = {{"buffer", 0}, {"byteOffset", bin_.size()}, {"byteLength", bytes},
-                     {"target", kArrayBuffer}};
+                     {"target", target}};
         if (stride) view["byteStride"] = stride;
         const size_t at = bin_.size();
         bin_.resize(at + bytes);
-        std::memcpy(bin_.data() + at, data, bytes);  // little-endian host, as GLB
+        if (bytes) std::memcpy(bin_.data() + at, data, bytes);  // little-endian host, as GLB
         doc_["bufferViews"].push_back(std::move(view));
         return doc_["bufferViews"].size() - 1;
     }
-    size_t add_accessor(size_t view, int component, bool normalized, size_t count) {
+    size_t add_accessor(size_t view, int component, bool normalized, size_t count,
+                        const std::string& type) {
         json a = {{"bufferView", view}, {"componentType", component}, {"count", count},
-                  {"type", "VEC3"}};
+                  {"type", type}};
         if (normalized) a["normalized"] = true;
         doc_["accessors"].push_back(std::move(a));
         return doc_["accessors"].size() - 1;
@@ -496,18 +539,366 @@ Status make_baked_materials_unlit(json& doc, const std::set<PrimKey>& baked,
     return Status::ok();
 }
 
+// ---- refined geometry ------------------------------------------------------------------------
+
+// glTF's accessor type names and tinygltf's codes for them (gltf::element_size takes those).
+int type_code(const json& type) {
+    static const std::pair<const char*, int> types[] = {
+        {"SCALAR", TINYGLTF_TYPE_SCALAR}, {"VEC2", TINYGLTF_TYPE_VEC2},
+        {"VEC3", TINYGLTF_TYPE_VEC3},     {"VEC4", TINYGLTF_TYPE_VEC4},
+        {"MAT2", TINYGLTF_TYPE_MAT2},     {"MAT3", TINYGLTF_TYPE_MAT3},
+        {"MAT4", TINYGLTF_TYPE_MAT4}};
+    if (!type.is_string()) return 0;
+    for (const auto& [name, code] : types)
+        if (type.get<std::string>() == name) return code;
+    return 0;
+}
+
+// Whether count elements of elem bytes at offset, stride apart, fit in length bytes.
+bool elements_fit(uint64_t offset, uint64_t count, uint64_t stride, uint64_t elem,
+                  uint64_t length) {
+    if (offset > length || elem > length - offset) return false;
+    return count == 0 || (count - 1) <= (length - offset - elem) / std::max<uint64_t>(stride, 1);
+}
+
+// One accessor's first elements, decoded from the document and the merged buffer: tightly
+// packed, sparse substitution applied, zeros without a bufferView (glTF 2.0 section 3.6.2).
+// The importer reads accessors from tinygltf's model (gltf_validate.h); the exporter works on
+// the JSON document, so it checks the layout itself and shares only the component decoding.
+struct AccessorData {
+    int component = 0;
+    json type;
+    bool normalized = false;
+    size_t components = 0, element_bytes = 0;
+    std::vector<uint8_t> bytes;  // `needed` elements
+
+    const uint8_t* element(size_t i) const { return bytes.data() + i * element_bytes; }
+    // Component c of element i (not for matrices, whose columns may be padded).
+    float value(size_t i, size_t c) const {
+        return gltf::load_component(element(i) + c * gltf::component_size(component), component,
+                                    normalized);
+    }
+    bool is_matrix() const { return type.get<std::string>().rfind("MAT", 0) == 0; }
+};
+
+class AccessorReader {
+public:
+    AccessorReader(const json& doc, const std::vector<uint8_t>& bin) : doc_(doc), bin_(bin) {}
+
+    // Elements [0, needed) of accessors[index]; its count must be at least `needed`.
+    Status read(uint64_t index, size_t needed, AccessorData* out) const {
+        const json& accessors = array_of(doc_, "accessors");
+        const std::string loc = at("accessors", index);
+        if (index >= accessors.size() || !accessors[index].is_object())
+            return invalid(loc + ": does not exist");
+        const json& a = accessors[index];
+        uint64_t component = 0, count = 0, offset = 0;
+        if (!get_index(a, "componentType", &component) ||
+            gltf::component_size(int(component)) == 0)
+            return invalid(loc + ".componentType: missing or not a glTF component type");
+        const int code = a.contains("type") ? type_code(a["type"]) : 0;
+        if (code == 0) return invalid(loc + ".type: missing or not a glTF accessor type");
+        if (!get_index(a, "count", &count) || count < needed)
+            return invalid(loc + ".count: missing or below the primitive's " +
+                           std::to_string(needed) + " vertices");
+        if (a.contains("byteOffset") && !get_index(a, "byteOffset", &offset))
+            return invalid(loc + ".byteOffset: not a non-negative integer");
+        out->component = int(component);
+        out->type = a["type"];
+        out->normalized = a.contains("normalized") && a["normalized"].is_boolean() &&
+                          a["normalized"].get<bool>();
+        out->components = gltf::component_count(code);
+        out->element_bytes = gltf::element_size(int(component), code);
+        const size_t elem = out->element_bytes;
+        out->bytes.assign(needed * elem, 0);
+        if (a.contains("bufferView")) {
+            std::span<const uint8_t> view;
+            uint64_t stride = 0;
+            if (Status s = view_bytes(a["bufferView"], loc + ".bufferView", &view, &stride); !s)
+                return s;
+            if (stride == 0) stride = elem;
+            if (stride < elem)
+                return invalid(loc + ": byteStride " + std::to_string(stride) +
+                               " is below the element size " + std::to_string(elem));
+            if (!elements_fit(offset, count, stride, elem, view.size()))
+                return invalid(loc + ": " + std::to_string(count) + " elements at offset " +
+                               std::to_string(offset) + " exceed the bufferView's " +
+                               std::to_string(view.size()) + " bytes");
+            for (size_t i = 0; i < needed; ++i)
+                std::memcpy(out->bytes.data() + i * elem, view.data() + offset + i * stride, elem);
+        }
+        if (a.contains("sparse")) return read_sparse(a["sparse"], loc + ".sparse", count, out);
+        return Status::ok();
+    }
+
+private:
+    Status view_bytes(const json& index, const std::string& loc, std::span<const uint8_t>* out,
+                      uint64_t* stride) const {
+        const json& views = array_of(doc_, "bufferViews");
+        uint64_t v = 0, offset = 0, length = 0;
+        if (!to_index(index, &v)) return invalid(loc + ": not an index");
+        if (v >= views.size() || !views[v].is_object())
+            return invalid(loc + ": bufferViews[" + std::to_string(v) + "] does not exist");
+        const json& view = views[v];
+        // merge_buffers made every view's byteOffset absolute in the one buffer.
+        if (!get_index(view, "byteOffset", &offset) || !get_index(view, "byteLength", &length) ||
+            offset > bin_.size() || length > bin_.size() - offset)
+            return invalid(at("bufferViews", v) + ": byte range outside the buffer");
+        *stride = 0;
+        if (view.contains("byteStride") && !get_index(view, "byteStride", stride))
+            return invalid(at("bufferViews", v) + ".byteStride: not a non-negative integer");
+        *out = std::span<const uint8_t>(bin_).subspan(size_t(offset), size_t(length));
+        return Status::ok();
+    }
+
+    Status read_sparse(const json& sparse, const std::string& loc, uint64_t count,
+                       AccessorData* out) const {
+        uint64_t n = 0, index_type = 0, index_offset = 0, value_offset = 0;
+        if (!get_index(sparse, "count", &n) || n > count)
+            return invalid(loc + ".count: missing or over the accessor's count");
+        if (n == 0) return Status::ok();
+        const json* indices = sparse.contains("indices") ? &sparse["indices"] : nullptr;
+        const json* values = sparse.contains("values") ? &sparse["values"] : nullptr;
+        if (!indices || !values || !indices->is_object() || !values->is_object() ||
+            !indices->contains("bufferView") || !values->contains("bufferView"))
+            return invalid(loc + ": indices or values missing");
+        if (!get_index(*indices, "componentType", &index_type) ||
+            (index_type != 5121 && index_type != kUnsignedShort && index_type != kUnsignedInt))
+            return invalid(loc + ".indices.componentType: not an unsigned integer type");
+        if ((indices->contains("byteOffset") &&
+             !get_index(*indices, "byteOffset", &index_offset)) ||
+            (values->contains("byteOffset") && !get_index(*values, "byteOffset", &value_offset)))
+            return invalid(loc + ": byteOffset not a non-negative integer");
+        std::span<const uint8_t> iv, vv;
+        uint64_t unused = 0;
+        if (Status s = view_bytes((*indices)["bufferView"], loc + ".indices.bufferView", &iv,
+                                  &unused);
+            !s)
+            return s;
+        if (Status s = view_bytes((*values)["bufferView"], loc + ".values.bufferView", &vv,
+                                  &unused);
+            !s)
+            return s;
+        const size_t isize = gltf::component_size(int(index_type)), elem = out->element_bytes;
+        if (!elements_fit(index_offset, n, isize, isize, iv.size()) ||
+            !elements_fit(value_offset, n, elem, elem, vv.size()))
+            return invalid(loc + ": indices or values exceed their bufferView");
+        const size_t needed = out->bytes.size() / elem;
+        for (size_t k = 0; k < n; ++k) {
+            const uint32_t i =
+                gltf::load_index(iv.data() + index_offset + k * isize, int(index_type));
+            if (i >= count)
+                return invalid(loc + ".indices: index " + std::to_string(i) +
+                               " >= accessor count " + std::to_string(count));
+            if (i < needed)
+                std::memcpy(out->bytes.data() + i * elem, vv.data() + value_offset + k * elem,
+                            elem);
+        }
+        return Status::ok();
+    }
+
+    const json& doc_;
+    const std::vector<uint8_t>& bin_;
+};
+
+// Whether the node's world transform mirrors (determinant < 0): the importer then swapped two
+// corners of each triangle, and the output must swap them back, since glTF viewers decide the
+// front face from the same determinant (glTF 2.0 section 3.7.4).
+class MirrorTest {
+public:
+    explicit MirrorTest(const json& doc) : nodes_(array_of(doc, "nodes")) {
+        parent_.assign(nodes_.size(), -1);
+        for (size_t i = 0; i < nodes_.size(); ++i)
+            for (const json& c : array_of(nodes_[i], "children"))
+                if (c.is_number_unsigned() && c.get<uint64_t>() < nodes_.size())
+                    parent_[c.get<size_t>()] = int64_t(i);
+    }
+
+    bool mirrored(size_t node) const {
+        int sign = 1;
+        // At most one step per node: the importer refuses cycles, but the file may differ.
+        for (int64_t n = int64_t(node), steps = 0; n >= 0 && steps <= int64_t(nodes_.size());
+             n = parent_[size_t(n)], ++steps)
+            sign *= local_sign(nodes_[size_t(n)]);
+        return sign < 0;
+    }
+
+private:
+    // The sign of the local transform's determinant: the matrix's, or T R S's, which is the
+    // scale's (a unit quaternion rotates; the importer reads a zero one as no rotation).
+    static int local_sign(const json& node) {
+        auto number = [](const json& a, size_t i) {
+            return a.is_array() && i < a.size() && a[i].is_number() ? a[i].get<double>() : 0.0;
+        };
+        double det = 1.0;
+        if (node.contains("matrix") && node["matrix"].is_array() && node["matrix"].size() == 16) {
+            const json& m = node["matrix"];
+            auto e = [&](int r, int c) { return number(m, size_t(c * 4 + r)); };  // column-major
+            det = e(0, 0) * (e(1, 1) * e(2, 2) - e(1, 2) * e(2, 1)) -
+                  e(0, 1) * (e(1, 0) * e(2, 2) - e(1, 2) * e(2, 0)) +
+                  e(0, 2) * (e(1, 0) * e(2, 1) - e(1, 1) * e(2, 0));
+        } else if (node.contains("scale") && node["scale"].is_array() &&
+                   node["scale"].size() == 3) {
+            det = number(node["scale"], 0) * number(node["scale"], 1) * number(node["scale"], 2);
+        }
+        return det < 0 ? -1 : (det > 0 ? 1 : 0);
+    }
+
+    const json& nodes_;
+    std::vector<int64_t> parent_;
+};
+
+bool starts_with(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
+
+// Replaces a primitive's geometry by a refined object's (gltf_export.h, "Refined geometry").
+class RefinedGeometryWriter {
+public:
+    RefinedGeometryWriter(json& doc, const std::vector<uint8_t>& bin, AttributeWriter& writer)
+        : doc_(doc), reader_(doc, bin), writer_(writer) {}
+
+    Status write(json& prim, const RefinedObject& r, size_t vertex_count, bool mirrored,
+                 const std::string& ploc, std::vector<std::string>* warnings) {
+        if (!prim["attributes"].is_object()) return invalid(ploc + ".attributes: not an object");
+        json attributes = json::object();
+        for (const auto& [name, value] : prim["attributes"].items()) {
+            // The colours are the caller's; the old ones would not match the new vertices.
+            if (name == "COLOR_0" || name == "_IRRADIANCE" || name == "_RADIOSITY") continue;
+            Expected<size_t> a = attribute(value, name, r, vertex_count, false,
+                                           ploc + ".attributes." + name);
+            if (!a) return a.status();
+            attributes[name] = *a;
+        }
+        prim["attributes"] = std::move(attributes);
+
+        std::vector<uint32_t> indices;
+        indices.reserve(r.triangles.size() * 3);
+        for (const auto& t : r.triangles) {
+            // RefinedObject winds like the Scene, i.e. counter-clockwise in world space.
+            indices.push_back(t[0]);
+            indices.push_back(mirrored ? t[2] : t[1]);
+            indices.push_back(mirrored ? t[1] : t[2]);
+        }
+        prim["indices"] = writer_.add_indices(indices, r.vertices.size());
+        prim.erase("mode");  // TRIANGLES, the default
+
+        if (prim.contains("targets") && prim["targets"].is_array()) {
+            json& targets = prim["targets"];
+            for (size_t k = 0; k < targets.size(); ++k) {
+                if (!targets[k].is_object()) continue;
+                json target = json::object();
+                for (const auto& [name, value] : targets[k].items()) {
+                    if (name == "COLOR_0") continue;
+                    Expected<size_t> a =
+                        attribute(value, name, r, vertex_count, true,
+                                  ploc + "." + at("targets", k) + "." + name);
+                    if (!a) return a.status();
+                    target[name] = *a;
+                }
+                targets[k] = std::move(target);
+            }
+        }
+        if (prim.contains("extensions") && prim["extensions"].is_object() &&
+            prim["extensions"].contains("KHR_draco_mesh_compression")) {
+            prim["extensions"].erase("KHR_draco_mesh_compression");
+            if (prim["extensions"].empty()) prim.erase("extensions");
+            warnings->push_back(ploc + ": KHR_draco_mesh_compression removed (the refined " +
+                                "geometry is stored uncompressed)");
+        }
+        return Status::ok();
+    }
+
+private:
+    // One attribute (or morph target delta) on the refined vertices; returns the new accessor.
+    Expected<size_t> attribute(const json& value, const std::string& name, const RefinedObject& r,
+                               size_t vertex_count, bool target, const std::string& loc) {
+        uint64_t index = 0;
+        if (!to_index(value, &index)) return invalid(loc + ": not an accessor index");
+        AccessorData d;
+        if (Status s = reader_.read(index, vertex_count, &d); !s)
+            return invalid(loc + ": " + s.message());
+        const size_t n = r.vertices.size();
+        const bool geometric = name == "POSITION" || name == "NORMAL" || name == "TANGENT" ||
+                               starts_with(name, "TEXCOORD_") || starts_with(name, "COLOR_");
+        const bool discrete = !target && (starts_with(name, "JOINTS_") ||
+                                          starts_with(name, "WEIGHTS_") || d.is_matrix() ||
+                                          (!geometric && d.component != kFloat && !d.normalized));
+        if (discrete) {
+            std::vector<uint8_t> bytes(n * d.element_bytes);
+            for (size_t i = 0; i < n; ++i)
+                std::memcpy(bytes.data() + i * d.element_bytes,
+                            d.element(r.vertices[i].nearest_source()), d.element_bytes);
+            return writer_.add_elements(bytes, d.element_bytes, d.component,
+                                        d.type.get<std::string>(), d.normalized);
+        }
+        const size_t m = d.components;
+        std::vector<float> out(n * m);
+        for (size_t i = 0; i < n; ++i) {
+            const RefinedVertex& v = r.vertices[i];
+            for (size_t c = 0; c < m; ++c) {
+                double sum = 0;
+                for (size_t k = 0; k < 3; ++k)
+                    if (v.weight[k] != 0) sum += v.weight[k] * double(d.value(v.source[k], c));
+                out[i * m + c] = float(sum);
+            }
+            // Directions are unit vectors (tangent w is the handedness sign), deltas are not.
+            if (!target && (name == "NORMAL" || name == "TANGENT") && m >= 3) {
+                float* x = &out[i * m];
+                const size_t nearest = v.nearest_source();
+                Vec3f dir = normalize(Vec3f(x[0], x[1], x[2]));
+                if (dir == Vec3f{})
+                    dir = normalize(Vec3f(d.value(nearest, 0), d.value(nearest, 1),
+                                          d.value(nearest, 2)));
+                x[0] = dir.x, x[1] = dir.y, x[2] = dir.z;
+                if (name == "TANGENT" && m == 4) x[3] = d.value(nearest, 3);
+            }
+        }
+        const size_t accessor = writer_.add_floats(out, d.type.get<std::string>().c_str(), m);
+        if (name == "POSITION") {
+            // Required on POSITION, targets' included (glTF 2.0 section 3.7.2.1).
+            json lo = json::array(), hi = json::array();
+            for (size_t c = 0; c < m; ++c) {
+                float a = std::numeric_limits<float>::infinity(), b = -a;
+                for (size_t i = 0; i < n; ++i)
+                    a = std::min(a, out[i * m + c]), b = std::max(b, out[i * m + c]);
+                lo.push_back(double(a));
+                hi.push_back(double(b));
+            }
+            doc_["accessors"][accessor]["min"] = std::move(lo);
+            doc_["accessors"][accessor]["max"] = std::move(hi);
+        }
+        return accessor;
+    }
+
+    json& doc_;
+    AccessorReader reader_;
+    AttributeWriter& writer_;
+};
+
 // ---- the export ------------------------------------------------------------------------------
 
+// What one Scene object gets in the output.
+struct ObjectBake {
+    const std::vector<Vec3f>* irradiance = nullptr;  // per output vertex; null: not baked
+    const std::vector<Vec3f>* radiosity = nullptr;   // null or empty: no _RADIOSITY
+    const RefinedObject* refined = nullptr;          // new geometry; null: the primitive's own
+};
+
+// Checks a mode's values against the objects located in the file and says what each gets.
+using BakePlan = std::function<Expected<std::vector<ObjectBake>>(const std::vector<ObjectRef>&)>;
+
+// Both mesh modes: everything but the plan is shared (buffers, images, instancing, materials).
 Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& scene,
-                                   const BakedVertexValues& values, const ExportOptions& options,
-                                   const std::string& base_dir) {
+                                   const ExportOptions& options, const std::string& base_dir,
+                                   const BakePlan& plan) {
     if (Status s = validate(options); !s) return s;
     Expected<Document> loaded = load_document(bytes, options.max_bytes);
     if (!loaded) return loaded.status();
     Document& d = *loaded;
     std::vector<ObjectRef> refs;
     if (Status s = locate_objects(d.doc, scene, &refs); !s) return s;
-    if (Status s = check_all_values(scene, refs, values, options); !s) return s;
+    Expected<std::vector<ObjectBake>> planned = plan(refs);
+    if (!planned) return planned.status();
+    const std::vector<ObjectBake>& bakes = *planned;
 
     ExportResult result;
     std::vector<uint8_t> bin;
@@ -519,7 +910,7 @@ Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& 
     // Baked objects grouped by node (one node draws one mesh), nodes in index order.
     std::map<size_t, std::vector<size_t>> objects_of_node;
     for (size_t i = 0; i < refs.size(); ++i)
-        if (!values.objects[i].irradiance.empty()) objects_of_node[refs[i].node].push_back(i);
+        if (bakes[i].irradiance) objects_of_node[refs[i].node].push_back(i);
     // How many nodes reference each mesh, over the whole file (other scenes included).
     std::map<uint64_t, size_t> mesh_users, baked_mesh_users;
     for (const json& node : array_of(doc, "nodes")) {
@@ -532,6 +923,8 @@ Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& 
     const json original_meshes = array_of(doc, "meshes");
     std::map<uint64_t, size_t> copies_started;  // mesh -> baked nodes handled so far
     AttributeWriter writer(doc, bin);
+    RefinedGeometryWriter geometry(doc, bin, writer);
+    const MirrorTest mirror(doc);
     std::set<PrimKey> baked;
     for (const auto& [node, objects] : objects_of_node) {
         const size_t mesh = refs[objects[0]].mesh;
@@ -544,17 +937,28 @@ Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& 
             ++result.mesh_copies;
         }
         for (size_t o : objects) {
-            const BakedVertexValues::Object& v = values.objects[o];
+            const ObjectBake& bake = bakes[o];
             json& prim = doc["meshes"][target]["primitives"][refs[o].primitive];
-            const std::vector<Vec3f>& q =
-                options.output == ExportOptions::Output::kRadiance ? v.radiosity : v.irradiance;
+            if (bake.refined) {
+                const std::string ploc =
+                    at("meshes", target) + "." + at("primitives", refs[o].primitive);
+                if (Status s = geometry.write(prim, *bake.refined, refs[o].vertex_count,
+                                              mirror.mirrored(node), ploc, &result.warnings);
+                    !s)
+                    return s;
+                ++result.refined_primitives;
+            }
+            const std::vector<Vec3f>& q = options.output == ExportOptions::Output::kRadiance
+                                              ? *bake.radiosity
+                                              : *bake.irradiance;
             const std::vector<Vec3f> color = color_values(q, options.exposure);
             json& attributes = prim["attributes"];
             attributes["COLOR_0"] = options.color_format == ExportOptions::ColorFormat::kUnorm16
                                         ? writer.add_unorm16x3(color)
                                         : writer.add_float3(color);
-            attributes["_IRRADIANCE"] = writer.add_float3(v.irradiance);
-            if (!v.radiosity.empty()) attributes["_RADIOSITY"] = writer.add_float3(v.radiosity);
+            attributes["_IRRADIANCE"] = writer.add_float3(*bake.irradiance);
+            if (bake.radiosity && !bake.radiosity->empty())
+                attributes["_RADIOSITY"] = writer.add_float3(*bake.radiosity);
             if (prim.contains("targets") && prim["targets"].is_array())
                 for (json& t : prim["targets"])
                     if (t.is_object()) t.erase("COLOR_0");
@@ -577,6 +981,106 @@ Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& 
     return result;
 }
 
+// The original mode's plan: the values as given, on the primitives' own vertices.
+Expected<ExportResult> export_original(std::span<const uint8_t> bytes, const Scene& scene,
+                                       const BakedVertexValues& values,
+                                       const ExportOptions& options, const std::string& base_dir) {
+    return export_impl(
+        bytes, scene, options, base_dir,
+        [&](const std::vector<ObjectRef>& refs) -> Expected<std::vector<ObjectBake>> {
+            if (Status s = check_all_values(scene, refs, values, options); !s) return s;
+            std::vector<ObjectBake> bakes(refs.size());
+            for (size_t i = 0; i < refs.size(); ++i)
+                if (!values.objects[i].irradiance.empty())
+                    bakes[i] = {&values.objects[i].irradiance, &values.objects[i].radiosity,
+                                nullptr};
+            return bakes;
+        });
+}
+
+Status check_refined(const Scene& scene, const std::vector<ObjectRef>& refs,
+                     const RefinedMesh& refined, const ExportOptions& options) {
+    if (refined.objects.size() != scene.objects.size())
+        return invalid("refined.objects: " + std::to_string(refined.objects.size()) +
+                       " entries for a scene of " + std::to_string(scene.objects.size()) +
+                       " objects");
+    for (size_t i = 0; i < refs.size(); ++i) {
+        const RefinedObject& r = refined.objects[i];
+        const std::string loc = "refined.objects[" + std::to_string(i) + "]";
+        if (r.irradiance.empty()) {
+            if (!r.radiosity.empty())
+                return invalid(loc + ".irradiance: empty while radiosity is given");
+            continue;  // not baked
+        }
+        const size_t n = r.vertices.size();
+        if (Status s = check_values(r.irradiance, n, loc + ".irradiance", "a refined mesh of"); !s)
+            return s;
+        if (!r.radiosity.empty() || options.output == ExportOptions::Output::kRadiance)
+            if (Status s = check_values(r.radiosity, n, loc + ".radiosity", "a refined mesh of");
+                !s)
+                return s;
+        if (r.triangles.empty()) return invalid(loc + ".triangles: empty");
+        for (size_t t = 0; t < r.triangles.size(); ++t)
+            for (uint32_t v : r.triangles[t])
+                if (v >= n)
+                    return invalid(loc + ".triangles[" + std::to_string(t) + "]: vertex " +
+                                   std::to_string(v) + " >= " + std::to_string(n));
+        for (size_t k = 0; k < n; ++k) {
+            const RefinedVertex& v = r.vertices[k];
+            const std::string vloc = loc + ".vertices[" + std::to_string(k) + "]";
+            double sum = 0;
+            for (size_t j = 0; j < 3; ++j) {
+                if (v.source[j] >= refs[i].vertex_count)
+                    return invalid(vloc + ": source vertex " + std::to_string(v.source[j]) +
+                                   " >= the primitive's vertex count " +
+                                   std::to_string(refs[i].vertex_count));
+                if (!(std::isfinite(v.weight[j]) && v.weight[j] >= 0))
+                    return invalid(vloc + ": weight not finite and >= 0");
+                sum += v.weight[j];
+            }
+            if (std::fabs(sum - 1.0) > 1e-9) return invalid(vloc + ": weights do not sum to 1");
+            if (!r.subdivided && v.weight[0] != 1.0)
+                return invalid(vloc + ": not a corner of the primitive, but the object is not "
+                                      "subdivided");
+        }
+    }
+    return Status::ok();
+}
+
+// The refined mode's plan: refined geometry where an object was subdivided; elsewhere the
+// values moved onto the primitive's own vertices (which are the refined vertices, renumbered).
+Expected<ExportResult> export_refined(std::span<const uint8_t> bytes, const Scene& scene,
+                                      const RefinedMesh& refined, const ExportOptions& options,
+                                      const std::string& base_dir) {
+    std::vector<BakedVertexValues::Object> kept;  // must outlive the export
+    auto on_primitive = [](const RefinedObject& r, const std::vector<Vec3f>& values,
+                           size_t count) {
+        if (values.empty()) return std::vector<Vec3f>();
+        std::vector<Vec3f> out(count, Vec3f(0.0f));  // unused vertices get 0, as the fit does
+        for (size_t k = 0; k < r.vertices.size(); ++k) out[r.vertices[k].source[0]] = values[k];
+        return out;
+    };
+    return export_impl(
+        bytes, scene, options, base_dir,
+        [&](const std::vector<ObjectRef>& refs) -> Expected<std::vector<ObjectBake>> {
+            if (Status s = check_refined(scene, refs, refined, options); !s) return s;
+            kept.resize(refs.size());
+            std::vector<ObjectBake> bakes(refs.size());
+            for (size_t i = 0; i < refs.size(); ++i) {
+                const RefinedObject& r = refined.objects[i];
+                if (r.irradiance.empty()) continue;
+                if (r.subdivided) {
+                    bakes[i] = {&r.irradiance, &r.radiosity, &r};
+                    continue;
+                }
+                kept[i].irradiance = on_primitive(r, r.irradiance, refs[i].vertex_count);
+                kept[i].radiosity = on_primitive(r, r.radiosity, refs[i].vertex_count);
+                bakes[i] = {&kept[i].irradiance, &kept[i].radiosity, nullptr};
+            }
+            return bakes;
+        });
+}
+
 template <typename F>
 auto guarded(const char* what, F&& f) -> decltype(f()) {
     // Public entry points never let an exception out (STYLE.md: status at every boundary).
@@ -587,6 +1091,31 @@ auto guarded(const char* what, F&& f) -> decltype(f()) {
     } catch (const std::exception& e) {
         return Status(StatusCode::kInternal, std::string(what) + ": " + e.what());
     }
+}
+
+// Reads the input (capped; its directory is the base directory), runs an export on it, and
+// writes the GLB atomically. Messages name the failing path.
+Status write_glb(const std::string& input_path, const std::string& output_path,
+                 const ExportOptions& options,
+                 const std::function<Expected<ExportResult>(std::span<const uint8_t>,
+                                                            const std::string&)>& run) {
+    Expected<ExportResult> out = guarded("glTF export", [&]() -> Expected<ExportResult> {
+        std::error_code ec;
+        const uintmax_t size = std::filesystem::file_size(input_path, ec);
+        if (ec) return Status(StatusCode::kIoError, "cannot read " + input_path + ": " +
+                                                        ec.message());
+        if (size > options.max_bytes)
+            return Status(StatusCode::kTooLarge, std::to_string(size) +
+                                                     " bytes, over the cap of " +
+                                                     std::to_string(options.max_bytes));
+        std::vector<uint8_t> bytes(static_cast<size_t>(size));
+        std::ifstream in(input_path, std::ios::binary);
+        if (!in || !in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
+            return Status(StatusCode::kIoError, "cannot read " + input_path);
+        return run(bytes, std::filesystem::path(input_path).parent_path().string());
+    });
+    if (!out) return Status(out.status().code(), input_path + ": " + out.status().message());
+    return detail::write_file_atomic(output_path, out->glb);
 }
 
 }  // namespace
@@ -610,31 +1139,36 @@ Expected<ExportResult> export_baked_glb(std::span<const uint8_t> original_file, 
                                         const BakedVertexValues& values,
                                         const ExportOptions& options,
                                         const std::string& base_dir) {
-    return guarded("glTF export",
-                   [&] { return export_impl(original_file, scene, values, options, base_dir); });
+    return guarded("glTF export", [&] {
+        return export_original(original_file, scene, values, options, base_dir);
+    });
 }
 
 Status write_baked_glb(const std::string& input_path, const std::string& output_path,
                        const Scene& scene, const BakedVertexValues& values,
                        const ExportOptions& options) {
-    Expected<ExportResult> out = guarded("glTF export", [&]() -> Expected<ExportResult> {
-        std::error_code ec;
-        const uintmax_t size = std::filesystem::file_size(input_path, ec);
-        if (ec) return Status(StatusCode::kIoError, "cannot read " + input_path + ": " +
-                                                        ec.message());
-        if (size > options.max_bytes)
-            return Status(StatusCode::kTooLarge, std::to_string(size) +
-                                                     " bytes, over the cap of " +
-                                                     std::to_string(options.max_bytes));
-        std::vector<uint8_t> bytes(static_cast<size_t>(size));
-        std::ifstream in(input_path, std::ios::binary);
-        if (!in || !in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
-            return Status(StatusCode::kIoError, "cannot read " + input_path);
-        const std::string dir = std::filesystem::path(input_path).parent_path().string();
-        return export_impl(bytes, scene, values, options, dir);
+    return write_glb(input_path, output_path, options,
+                     [&](std::span<const uint8_t> bytes, const std::string& dir) {
+                         return export_original(bytes, scene, values, options, dir);
+                     });
+}
+
+Expected<ExportResult> export_refined_glb(std::span<const uint8_t> original_file,
+                                          const Scene& scene, const RefinedMesh& refined,
+                                          const ExportOptions& options,
+                                          const std::string& base_dir) {
+    return guarded("glTF export", [&] {
+        return export_refined(original_file, scene, refined, options, base_dir);
     });
-    if (!out) return Status(out.status().code(), input_path + ": " + out.status().message());
-    return detail::write_file_atomic(output_path, out->glb);
+}
+
+Status write_refined_glb(const std::string& input_path, const std::string& output_path,
+                         const Scene& scene, const RefinedMesh& refined,
+                         const ExportOptions& options) {
+    return write_glb(input_path, output_path, options,
+                     [&](std::span<const uint8_t> bytes, const std::string& dir) {
+                         return export_refined(bytes, scene, refined, options, dir);
+                     });
 }
 
 Expected<std::vector<size_t>> primitive_vertex_counts(std::span<const uint8_t> original_file,

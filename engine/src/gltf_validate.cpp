@@ -154,6 +154,8 @@ T load(const unsigned char* p) {
     return v;
 }
 
+}  // namespace
+
 uint32_t load_index(const unsigned char* p, int component_type) {
     switch (component_type) {
         case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return *p;
@@ -185,6 +187,8 @@ float load_component(const unsigned char* p, int component_type, bool normalized
         default: return float(load<uint32_t>(p));
     }
 }
+
+namespace {
 
 Vec3f load_vec3(const unsigned char* p, int component_type, bool normalized) {
     const size_t c = component_size(component_type);

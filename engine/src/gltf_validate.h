@@ -49,6 +49,12 @@ size_t element_size(int component_type, int type);
 // "UNSIGNED_SHORT" etc., for messages.
 const char* component_type_name(int component_type);
 
+// One index (UNSIGNED_BYTE, _SHORT or _INT) at p, widened; one component at p as float, with
+// glTF 2.0 section 3.11's conversion when normalized. The building blocks of the decoders
+// below, also used by the exporter on accessors it reads from the JSON document.
+uint32_t load_index(const unsigned char* p, int component_type);
+float load_component(const unsigned char* p, int component_type, bool normalized);
+
 // Decoders for validated accessors (call only after validate_model succeeded, or after the
 // accessor's layout was checked): they trust the byte ranges. Sparse substitution is applied and
 // an accessor without a bufferView reads as zeros.

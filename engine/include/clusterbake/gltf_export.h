@@ -4,11 +4,12 @@
 // animations, skins, cameras, KHR_lights_punctual. The output is always a GLB.
 //
 // Mesh modes (issue section 4 "Output"):
-//   - original (this header): the input topology untouched; each vertex value is the L2 fit of
-//     the element solution onto the piecewise-linear vertex basis (fit_vertex_values below).
-//   - refined (later): the solver's leaf elements become the triangles. It will be a second
-//     entry point taking the refined geometry per object; ExportOptions, the attribute layout,
-//     the instancing and material rules below are shared with it.
+//   - original (export_baked_glb): the input topology untouched; each vertex value is the L2
+//     fit of the element solution onto the piecewise-linear vertex basis (fit_vertex_values).
+//   - refined (export_refined_glb): the solver's leaf elements become the triangles, made
+//     crack-free by balancing and anchoring (refined_mesh.h), with the fitted values on the new
+//     vertices. ExportOptions, the added attributes, instancing, materials and buffers below
+//     are the same in both modes; what refined mode adds is under "Refined geometry".
 //
 // What is added to every baked primitive (a Scene object with values):
 //   COLOR_0      VEC3, clamp(exposure * Q / pi, 0, 1) per channel, Q = H ("lighting", default)
@@ -52,6 +53,36 @@
 // parsed model, so unknown properties, extension payloads and number values survive exactly
 // (object keys come out in sorted order).
 //
+// Refined geometry (refined mode only). A baked primitive whose object was subdivided gets new
+// accessors for its whole geometry, appended like the colours; the old accessors stay in the
+// file for other users. Every output vertex is a dyadic combination of at most three of the
+// primitive's vertices (RefinedVertex), and its attributes are that combination of theirs, in
+// the primitive's local space, so the node transform applies unchanged:
+//   POSITION    FLOAT VEC3 with min / max (KHR_mesh_quantization inputs are dequantized).
+//   NORMAL      FLOAT VEC3, interpolated and re-normalized (the nearest corner's if that is 0).
+//   TANGENT     FLOAT VEC4: xyz interpolated and normalized, w (handedness) of the nearest
+//               corner.
+//   JOINTS_n, WEIGHTS_n, and every attribute of integer components that are not normalized
+//               (e.g. feature ids) or of a matrix type: the nearest corner's element, bytes
+//               unchanged (component type and normalization kept; interpolating joint indices
+//               or their weights apart would bind the vertex to the wrong bones).
+//   anything else (TEXCOORD_n, COLOR_n for n > 0, application attributes "_NAME"): float or
+//               normalized components interpolated, written as FLOAT of the same type.
+//   indices     UNSIGNED_SHORT when the vertex count is below 65535, else UNSIGNED_INT; mode
+//               TRIANGLES (strips and fans become lists); wound for the node's transform (a
+//               mirroring node gets the input's clockwise-in-world order back).
+//   targets     morph targets are kept, not dropped: a target's deltas are vertex attributes
+//               like the others, so each refined vertex gets the same combination of the
+//               corners' deltas (FLOAT; POSITION deltas with min / max), and the primitive
+//               morphs exactly as before. Their COLOR_0 entries are removed as above.
+// Instance copies (see Instancing) each get their own geometry accessors: the refinement
+// follows the light, which differs per node. Existing _IRRADIANCE / _RADIOSITY attributes are
+// replaced. KHR_draco_mesh_compression is
+// removed from a refined primitive (its compressed data describes the old geometry), with a
+// warning. Triangles the importer dropped (degenerate) are not in the refined geometry. A
+// primitive whose triangles were not split at all (RefinedObject::subdivided false) keeps its
+// geometry and only gets the colours, exactly as in original mode.
+//
 // Not handled yet: KHR_materials_variants mappings keep pointing at the lit materials; the
 // instances inside one EXT_mesh_gpu_instancing node share one COLOR_0 (the importer draws the
 // node once).
@@ -69,6 +100,8 @@
 #include "clusterbake/vec.h"
 
 namespace clusterbake {
+
+struct RefinedMesh;  // refined_mesh.h
 
 // The solution per vertex of the original meshes. objects[i] belongs to Scene::objects[i], i.e.
 // to one (node, mesh, primitive); its vectors are indexed like the vertices of that primitive
@@ -115,6 +148,7 @@ Status validate(const ExportOptions& options);
 struct ExportResult {
     std::vector<uint8_t> glb;           // the output file
     size_t baked_primitives = 0;        // primitives that got COLOR_0 / _IRRADIANCE
+    size_t refined_primitives = 0;      // of those, primitives given refined geometry
     size_t mesh_copies = 0;             // meshes appended for instances
     size_t material_copies = 0;         // materials appended (unlit copies, unlit default)
     std::vector<std::string> warnings;  // located, human-readable; e.g. an image kept external
@@ -137,6 +171,23 @@ Expected<ExportResult> export_baked_glb(std::span<const uint8_t> original_file, 
 Status write_baked_glb(const std::string& input_path, const std::string& output_path,
                        const Scene& scene, const BakedVertexValues& values,
                        const ExportOptions& options = {});
+
+// The `refined` mesh mode: as export_baked_glb, with each baked object's geometry and values
+// from refined.objects[i] (for Scene::objects[i]; build_refined_mesh gives it). An object whose
+// RefinedObject has no irradiance is not baked. Errors as export_baked_glb; besides,
+// kInvalidInput when the refined mesh does not fit the scene or the file (object count,
+// values per vertex, vertex indices, source vertices outside the primitive, weights) or an
+// accessor the refined geometry must read is malformed (located: "accessors[7]: ...").
+Expected<ExportResult> export_refined_glb(std::span<const uint8_t> original_file,
+                                          const Scene& scene, const RefinedMesh& refined,
+                                          const ExportOptions& options = {},
+                                          const std::string& base_dir = "");
+
+// Reads `input_path`, exports in refined mode, writes `output_path` atomically; as
+// write_baked_glb.
+Status write_refined_glb(const std::string& input_path, const std::string& output_path,
+                         const Scene& scene, const RefinedMesh& refined,
+                         const ExportOptions& options = {});
 
 // The vertex count (POSITION accessor count) of each Scene object's primitive in the file, i.e.
 // the sizes BakedVertexValues must have. Same errors as export_baked_glb for the file and scene.
