@@ -8,6 +8,7 @@
 namespace clusterbake::cli {
 int run_bake(Args& args);
 int run_hierarchy(Args& args);
+int run_reference(Args& args);
 int run_sample(Args& args);
 }  // namespace clusterbake::cli
 
@@ -18,6 +19,7 @@ constexpr std::string_view kUsage =
     "commands:\n"
     "  bake SCENE -o OUT     solve the lighting, write it per vertex into a GLB copy of SCENE\n"
     "  hierarchy SCENE ...   build or load the cluster hierarchy, print statistics, draw it\n"
+    "  reference SCENE ...   the Monte Carlo reference: irradiance and its error at probes\n"
     "  sample NAME OUT.glb   write a generated scene (cornell_box, furnished_room, architectural)\n"
     "run 'clusterbake COMMAND --help' for a command's options\n";
 
@@ -33,6 +35,7 @@ int main(int argc, char** argv) {
     Args args(argc, argv, 2);
     if (command == "bake") return run_bake(args);
     if (command == "hierarchy") return run_hierarchy(args);
+    if (command == "reference") return run_reference(args);
     if (command == "sample") return run_sample(args);
     return usage_error("unknown command '" + std::string(command) + "'", kUsage);
 }
