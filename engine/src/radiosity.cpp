@@ -364,7 +364,7 @@ private:
     //        in classic BF the receiver's reflectance is not a factor.
     //   kError: the gap between the link's upper and lower transport bounds, weighted by the
     //        receiver's reflectance (at least kMinReceiverWeight).
-    bool should_refine(uint32_t r, const Link& l, bool both_surfaces) const {
+    bool should_refine(uint32_t r, const Link& l) const {
         const double threshold = settings_.eps * scale_;
         if (settings_.oracle == RadiositySettings::Oracle::kBf)
             return double(max_component(b_upper_[l.sender])) * l.t_upper > threshold;
@@ -409,9 +409,12 @@ private:
         const bool near_cluster_link =
             !both_surfaces && link.coefficient > 0.0f &&
             link.t_upper > kMaxClusterFormFactor * link.coefficient;
-        const bool refine = !cut_short_ && (near_cluster_link || should_refine(r, link, both_surfaces));
+        const bool refine = !cut_short_ && (near_cluster_link || should_refine(r, link));
         if (!refine || (!splittable(r) && !splittable(s))) {
-            if (link.coefficient > 0.0f) links_[r].push_back(link);
+            // A link whose samples all missed may still carry light (its upper bound says how
+            // much): it is kept, carrying nothing, so that a later round, with the scene lit
+            // and the threshold lower, can refine it. Dropping it would lose that light for good.
+            if (link.coefficient > 0.0f || link.t_upper > 0.0f) links_[r].push_back(link);
             return 0;
         }
         // Split the larger side (by area), if it can be split.
@@ -539,6 +542,7 @@ private:
             const size_t mark = pending_.size();
             const Vec3f centre = elements_.centroid(e);
             for (const Link& l : links_[e]) {
+                if (l.coefficient == 0.0f) continue;
                 const Vec3f source = elements_.centroid(l.sender);
                 pending_.push_back(
                     {intensity(b, l.sender, direction(source, centre)) * l.coefficient, source});
@@ -557,6 +561,7 @@ private:
         if (take_pending && leaf)
             for (const PendingLight& light : pending_) h += received(light, x, n);
         for (const Link& l : links_[e]) {
+            if (l.coefficient == 0.0f) continue;
             if (elements_.is_surface(l.sender)) {
                 h += b[l.sender] * l.coefficient;
             } else {

@@ -31,6 +31,7 @@
 #include "clusterbake/log.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
+#include "clusterbake/refined_mesh.h"
 #include "clusterbake/two_sided.h"
 
 namespace clusterbake::cli {
@@ -50,8 +51,8 @@ constexpr std::string_view kUsage =
     "                    (default 0.01; smaller is finer and slower)\n"
     "  --oracle          which links to refine: error = where the bounds on a link's transport\n"
     "                    are too far apart (default), bf = BF refinement (for comparison)\n"
-    "  --mesh            original = the input topology, vertex values L2-fitted (default);\n"
-    "                    refined (the elements as triangles) is not written yet\n"
+    "  --mesh            refined = the solver's elements become the triangles, crack-free\n"
+    "                    (default); original = the input topology, vertex values L2-fitted\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
     "                    the reflected radiance), radiance = B / pi (the final look)\n"
     "  --emission        set the emitted radiance Le (glTF nits, linear RGB) of every material\n"
@@ -80,7 +81,7 @@ struct Options {
     std::string output_path;
     double eps = RadiositySettings{}.eps;
     RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
-    std::string mesh = "original";
+    std::string mesh = "refined";
     double max_seconds = 0.0;
     ExportOptions::Output output = ExportOptions::Output::kLighting;
     SceneOptions scene_options;
@@ -280,6 +281,20 @@ std::vector<std::array<Vec3f, 3>> preview_corner_values(const Scene& scene,
     return corners;
 }
 
+// The same from per-triangle corner irradiance (the refined mesh's world-space view); values
+// the fit undershot below 0 are drawn as 0.
+std::vector<std::array<Vec3f, 3>> radiance_corners(const Scene& scene,
+                                                   const std::vector<std::array<Vec3f, 3>>& h) {
+    constexpr float kInvPi = 0.318309886f;
+    std::vector<std::array<Vec3f, 3>> corners(scene.triangle_count());
+    for (size_t t = 0; t < corners.size(); ++t) {
+        const Material& m = scene.materials[scene.material[t]];
+        for (int k = 0; k < 3; ++k)
+            corners[t][k] = m.reflectance * max(h[t][k], Vec3f{}) * kInvPi + m.emission;
+    }
+    return corners;
+}
+
 // The files this run wrote (the GLB is written atomically, so it exists only once complete); an
 // interrupted or failed run removes them, and never touches a file it did not write.
 struct Written {
@@ -436,8 +451,6 @@ int run_bake(Args& args) {
     bar.progress().report("export", 0.0);
     Expected<std::vector<uint8_t>> original = read_file(o.scene);
     if (!original) return failed(original.status());
-    Expected<std::vector<size_t>> counts = primitive_vertex_counts(*original, scene);
-    if (!counts) return failed(counts.status());
     const bool radiance = o.output == ExportOptions::Output::kRadiance;
     std::vector<Vec3f> solver_irradiance(solver_scene.triangle_count());
     for (uint32_t t = 0; t < solver_irradiance.size(); ++t)
@@ -446,19 +459,61 @@ int run_bake(Args& args) {
     std::vector<uint32_t> output_element(sides.size());
     for (uint32_t t = 0; t < sides.size(); ++t)
         output_element[t] = solution->elements.element_of_triangle(sides[t]);
-    const VertexValues values =
-        vertex_values(scene, *solution, output_element, *counts, radiance);
     ExportOptions export_options;
     export_options.output = o.output;
     export_options.exposure = float(o.exposure);
-    if (Status s = write_baked_glb(o.scene, o.output_path, scene, values.values, export_options);
-        !s)
-        return failed(s);
+    const bool refined_mode = o.mesh == "refined";
+    // What the preview draws: the exported triangles with their corner values.
+    Scene preview_scene;
+    std::vector<std::array<Vec3f, 3>> preview_corners;
+    size_t clamped = 0;
+    std::string export_why;
+    if (refined_mode) {
+        Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, output_element);
+        if (!refined) return failed(refined.status());
+        // As in original mode: H and B are >= 0 by definition, so where the L2 fit undershoots
+        // beside a sharp change the value is clamped to 0 (and counted).
+        for (RefinedObject& object : refined->objects)
+            for (std::vector<Vec3f>* field : {&object.irradiance, &object.radiosity})
+                for (Vec3f& v : *field)
+                    for (int c = 0; c < 3; ++c)
+                        if (v[c] < 0.0f) {
+                            v[c] = 0.0f;
+                            ++clamped;
+                        }
+        if (Status s = write_refined_glb(o.scene, o.output_path, scene, *refined, export_options);
+            !s)
+            return failed(s);
+        export_why = "--mesh refined: " + std::to_string(refined->triangle_count()) +
+                     " triangles (crack-free: " + std::to_string(refined->balance_splits) +
+                     " balance splits, " + std::to_string(refined->anchored_leaves) +
+                     " anchored leaves)";
+        if (!o.preview.empty() || !o.preview_exr.empty()) {
+            RefinedWorldScene world = refined_world_scene(scene, *refined);
+            preview_corners = radiance_corners(world.scene, world.irradiance);
+            preview_scene = std::move(world.scene);
+        }
+    } else {
+        Expected<std::vector<size_t>> counts = primitive_vertex_counts(*original, scene);
+        if (!counts) return failed(counts.status());
+        const VertexValues values =
+            vertex_values(scene, *solution, output_element, *counts, radiance);
+        clamped = values.clamped;
+        if (Status s =
+                write_baked_glb(o.scene, o.output_path, scene, values.values, export_options);
+            !s)
+            return failed(s);
+        export_why = "--mesh original: the input topology, vertex values L2-fitted";
+        if (!o.preview.empty() || !o.preview_exr.empty()) {
+            preview_corners = preview_corner_values(scene, values.values);
+            preview_scene = scene;
+        }
+    }
     written.paths.push_back(o.output_path);
     bar.progress().report("export", 1.0);
     stages.push_back({"export", true, seconds_since(start),
-                      std::string("always: original meshes + COLOR_0 (") +
-                          (radiance ? "radiance" : "lighting") + ") and _IRRADIANCE"});
+                      export_why + "; COLOR_0 (" + (radiance ? "radiance" : "lighting") +
+                          ") and _IRRADIANCE"});
     if (cancelled()) return kExitCancelled;
 
     // ---- probes
@@ -487,10 +542,8 @@ int run_bake(Args& args) {
         bar.progress().report("preview", 0.0);
         BakePreviewOptions preview_options;
         preview_options.exposure = float(o.exposure);
-        const std::vector<std::array<Vec3f, 3>> corners =
-            preview_corner_values(scene, values.values);
-        if (Status s = write_bake_preview(scene, corners, preview_options, o.preview,
-                                          o.preview_exr);
+        if (Status s = write_bake_preview(preview_scene, preview_corners, preview_options,
+                                          o.preview, o.preview_exr);
             !s) {
             // The PNG may exist when only the EXR failed; a failed run leaves no output.
             if (!o.preview.empty()) written.paths.push_back(o.preview);
@@ -511,11 +564,8 @@ int run_bake(Args& args) {
         if (cancelled()) return kExitCancelled;
     }
     bar.finish();
-    if (o.mesh == "refined")
-        warnings.push_back("--mesh refined is not written yet: the output keeps the original "
-                           "topology (--mesh original)");
-    if (values.clamped > 0)
-        warnings.push_back(std::to_string(values.clamped) +
+    if (clamped > 0)
+        warnings.push_back(std::to_string(clamped) +
                            " vertex value channel(s) undershot 0 in the least-squares fit next "
                            "to a sharp change of light; clamped to 0");
     if (!o.quiet)
@@ -550,7 +600,7 @@ int run_bake(Args& args) {
         report["cut_short"] = stats.cut_short;
         report["max_seconds"] = o.max_seconds;
         report["oracle"] = o.oracle == RadiositySettings::Oracle::kBf ? "bf" : "error";
-        report["mesh"] = "original";  // the refined writer is not wired in yet (warned)
+        report["mesh"] = o.mesh;
         report["double_sided_twins"] = two_sided.twins();
         report["punctual_lights"] = solver_scene.lights.size();
         report["sky"] = light->sky.kind() == Sky::Kind::kNone       ? "none"
@@ -560,7 +610,7 @@ int run_bake(Args& args) {
         report["eps"] = o.eps;
         report["output"] = radiance ? "radiance" : "lighting";
         report["exposure"] = o.exposure;
-        report["clamped_vertex_channels"] = values.clamped;
+        report["clamped_vertex_channels"] = clamped;
         report["seconds"] = total_seconds;
         report["warnings"] = warnings;
         std::ofstream out(o.report, std::ios::binary | std::ios::trunc);
