@@ -307,12 +307,22 @@ private:
             for (size_t k = 0; k < kSegments && !from.empty() && !to.empty(); ++k) {
                 const auto& a = from[k % from.size()];
                 const auto& b = to[(k * 7 + 3) % to.size()];  // pair points of different rank
+                // Only pairs that can exchange light count: each in front of the other's
+                // (one-sided) surface. Besides saving rays, this matters for walls built back
+                // to back: a segment from the back of one would start on the far side of the
+                // coincident other (segment ends skip coincident geometry, visibility.h) and
+                // carry light through the wall.
+                const Vec3f d = b.first - a.first;
+                if (dot(d, scene_.normal[a.second]) <= 0.0f || dot(d, scene_.normal[b.second]) >= 0.0f)
+                    continue;
                 segments_.push_back({a.first, b.first, a.second, b.second});
             }
             const std::span<const uint8_t> visible = trace();
             size_t seen = 0;
             for (uint8_t x : visible) seen += x;
-            v = visible.empty() ? 1.0f : float(seen) / float(visible.size());
+            // No pair facing each other: most likely no exchange; 0 keeps the link (carrying
+            // nothing) for the oracle to refine if its bounds say it may matter.
+            v = visible.empty() ? 0.0f : float(seen) / float(visible.size());
         }
         // The fraction v is taken as the transmittance (as Sillion's extinction estimate is),
         // so the bounds are the form factor's times v; except when no segment got through,
