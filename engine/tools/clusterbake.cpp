@@ -9,6 +9,7 @@ namespace clusterbake::cli {
 int run_bake(Args& args);
 int run_hierarchy(Args& args);
 int run_reference(Args& args);
+int run_report(Args& args, int argc, char** argv);
 int run_sample(Args& args);
 }  // namespace clusterbake::cli
 
@@ -20,6 +21,7 @@ constexpr std::string_view kUsage =
     "  bake SCENE -o OUT     solve the lighting, write it per vertex into a GLB copy of SCENE\n"
     "  hierarchy SCENE ...   build or load the cluster hierarchy, print statistics, draw it\n"
     "  reference SCENE ...   the Monte Carlo reference: irradiance and its error at probes\n"
+    "  report SCENE --out D  error against time of bakes at several eps, against the reference\n"
     "  sample NAME OUT.glb   write a generated scene (cornell_box, furnished_room, architectural)\n"
     "run 'clusterbake COMMAND --help' for a command's options\n";
 
@@ -36,6 +38,7 @@ int main(int argc, char** argv) {
     if (command == "bake") return run_bake(args);
     if (command == "hierarchy") return run_hierarchy(args);
     if (command == "reference") return run_reference(args);
+    if (command == "report") return run_report(args, argc, argv);
     if (command == "sample") return run_sample(args);
     return usage_error("unknown command '" + std::string(command) + "'", kUsage);
 }

@@ -1,0 +1,584 @@
+// clusterbake report: error against time. Bakes a scene in-process at several eps with each
+// oracle the solver has, measures every bake against the independent Monte Carlo reference
+// (path_tracer.h) at probes placed uniformly by area, and writes a CSV, a log-log plot and a
+// Markdown summary. The reference's own error against its time (fewer paths per probe against
+// the full count) is drawn beside, so the solver is compared with simply tracing longer.
+#include <signal.h>
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "cli.h"
+#include "scene_options.h"
+#include "clusterbake/cluster_build.h"
+#include "clusterbake/embree_visibility.h"
+#include "clusterbake/error_plot.h"
+#include "clusterbake/gltf_import.h"
+#include "clusterbake/log.h"
+#include "clusterbake/path_tracer.h"
+#include "clusterbake/probes.h"
+#include "clusterbake/radiosity.h"
+#include "clusterbake/sampling.h"
+#include "clusterbake/two_sided.h"
+
+namespace clusterbake::cli {
+namespace {
+
+constexpr std::string_view kUsageHead =
+    "usage: clusterbake report SCENE --out DIR [--eps-list A,B,...] [--probes N]\n"
+    "                          [--reference-spp N] [--seed S] [--emission NAME=R,G,B]...\n"
+    "                          [--emission-scale R,G,B] [--sky R,G,B] [--sky-exr FILE]\n"
+    "                          [--quiet]\n"
+    "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
+    "  --out             the directory for error_vs_time.csv, error_vs_time.png and report.md\n"
+    "                    (created if missing; those three files are replaced)\n"
+    "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
+    "                    (default 0.1,0.03,0.01), with each oracle (error, bf)\n"
+    "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
+    "                    side the bake outputs (default 200)\n"
+    "  --reference-spp   paths per probe of the reference, at least 2 (default 1024); its\n"
+    "                    own curve traces 16, 64 and 256 paths (those below this)\n"
+    "  --seed            random seed of the probes and the reference (default 1)\n";
+constexpr std::string_view kUsageTail =
+    "  --quiet           no progress, warnings or summary on stderr\n";
+
+const std::string& usage() {
+    static const std::string text =
+        std::string(kUsageHead) + std::string(kSceneOptionsUsage) + std::string(kUsageTail);
+    return text;
+}
+
+struct Options {
+    std::string scene;
+    std::string out_dir;
+    std::vector<double> eps_list{0.1, 0.03, 0.01};
+    int probes = 200;
+    int reference_spp = 1024;
+    uint64_t seed = 1;
+    SceneOptions scene_options;
+    bool quiet = false;
+};
+
+Expected<std::vector<double>> parse_eps_list(const std::string& text) {
+    std::vector<double> list;
+    size_t start = 0;
+    while (true) {
+        const size_t comma = text.find(',', start);
+        const std::string item =
+            text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+        Expected<double> x = parse_number(item, "--eps-list", 0.0, 1.0, /*lo_open=*/true);
+        if (!x) return x.status();
+        list.push_back(*x);
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+    }
+    return list;
+}
+
+Expected<Options> parse(Args& args) {
+    Options o;
+    while (!args.done()) {
+        const std::string arg = args.next();
+        Status option_error;
+        if (parse_scene_option(arg, args, o.scene_options, option_error)) {
+            if (!option_error) return option_error;
+        } else if (arg == "--quiet") {
+            o.quiet = true;
+        } else if (arg == "--out" || arg == "--eps-list" || arg == "--probes" ||
+                   arg == "--reference-spp" || arg == "--seed") {
+            Expected<std::string> v = args.value_of(arg);
+            if (!v) return v.status();
+            if (arg == "--out") o.out_dir = *v;
+            if (arg == "--eps-list") {
+                Expected<std::vector<double>> list = parse_eps_list(*v);
+                if (!list) return list.status();
+                o.eps_list = std::move(*list);
+            }
+            if (arg == "--probes") {
+                Expected<long long> n = parse_integer(*v, "--probes", 1, 1000000);
+                if (!n) return n.status();
+                o.probes = int(*n);
+            }
+            if (arg == "--reference-spp") {
+                Expected<long long> n = parse_integer(*v, "--reference-spp", 2, 1 << 30);
+                if (!n) return n.status();
+                o.reference_spp = int(*n);
+            }
+            if (arg == "--seed") {
+                Expected<long long> n = parse_integer(*v, "--seed", 0, (1ll << 62));
+                if (!n) return n.status();
+                o.seed = uint64_t(*n);
+            }
+        } else if (Status s = accept_scene_argument(arg, o.scene); !s) {
+            return s;
+        }
+    }
+    if (o.scene.empty()) return Status(StatusCode::kInvalidInput, "no SCENE given");
+    if (o.out_dir.empty()) return Status(StatusCode::kInvalidInput, "no --out DIR given");
+    return o;
+}
+
+// Ctrl-C: the handler only sets the cancellation flag (a lock-free atomic store, which is
+// async-signal-safe); the solver and the tracer poll it and return kCancelled. SA_RESETHAND
+// makes a second Ctrl-C kill the process the default way. (extern "C" names are global even in
+// an anonymous namespace, hence a name of its own.)
+Progress* g_cancel_target = nullptr;
+
+extern "C" void on_report_sigint(int) {
+    if (g_cancel_target) g_cancel_target->cancel();
+}
+
+void install_sigint_handler(Progress& progress) {
+    g_cancel_target = &progress;
+    struct sigaction action {};
+    action.sa_handler = on_report_sigint;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESETHAND;
+    sigaction(SIGINT, &action, nullptr);
+}
+
+constexpr int kExitCancelled = 130;  // 128 + SIGINT, as a shell reports it
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+double peak_rss_mb() {
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    return double(usage.ru_maxrss) / 1024.0;  // Linux: kilobytes
+}
+
+struct Method {
+    const char* name;
+    RadiositySettings::Oracle oracle;
+};
+constexpr Method kMethods[] = {{"error", RadiositySettings::Oracle::kError},
+                               {"bf", RadiositySettings::Oracle::kBf}};
+
+// The modes the solver issue asks to compare that the solver does not have: listed in
+// report.md rather than faked with another mode's numbers.
+constexpr const char* kNotMeasured[] = {"isotropic clusters", "Jacobi iteration",
+                                        "quadratic initial linking"};
+
+// One row of the CSV; links and elements are -1 (written empty) for the reference rows.
+struct Row {
+    std::string method;
+    double eps = -1.0;  // < 0: written empty
+    double seconds = 0.0;
+    double rms = 0.0, max = 0.0;
+    long long links = -1, elements = -1;
+    unsigned long long rays = 0;
+    double peak_mb = 0.0;
+    std::vector<Vec3f> values;  // H per probe, for the statistics
+};
+
+struct Bake {
+    double seconds = 0.0;
+    RadiosityStats stats;
+    std::vector<Vec3f> probe_values;
+};
+
+// Build, visibility and solve (the timed part), then the probes (untimed). The probes need a
+// bake's output sides: when `probes` is empty, place(sides) fills it first.
+Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
+                    RadiositySettings::Oracle oracle, std::vector<Probe>& probes,
+                    const std::function<std::vector<Probe>(const std::vector<uint32_t>&)>& place,
+                    Progress& progress) {
+    const Scene& scene = two_sided.scene;
+    const auto start = std::chrono::steady_clock::now();
+    Expected<ClusterTree> tree = build_cluster_tree(scene, BuildSettings{}, &progress);
+    if (!tree) return tree.status();
+    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(scene);
+    if (!visibility) return visibility.status();
+    RadiositySettings settings;
+    settings.eps = eps;
+    settings.oracle = oracle;
+    settings.visibility = visibility->get();
+    settings.sky = &sky;
+    Expected<RadiositySolution> solution = solve_radiosity(scene, *tree, settings, &progress);
+    if (!solution) return solution.status();
+    if (Status s = (*visibility)->status(); !s) return s;
+    Bake out;
+    out.seconds = seconds_since(start);
+    out.stats = solution->stats;
+    std::vector<Vec3f> triangle_h(scene.triangle_count());
+    for (uint32_t t = 0; t < triangle_h.size(); ++t) triangle_h[t] = solution->triangle_irradiance(t);
+    const std::vector<uint32_t> sides = output_sides(two_sided, triangle_h);
+    if (probes.empty()) probes = place(sides);
+    out.probe_values = evaluate_probes(scene, *tree, *solution, probes).irradiance;
+    return out;
+}
+
+// Probes uniform by area over the input triangles, each on the side the bake outputs (the lit
+// one). Emissive triangles are left out while anything else has area: a lamp's own H is near 0,
+// where a relative error says nothing.
+std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides, int count,
+                                uint64_t seed) {
+    std::vector<double> cumulative(scene.triangle_count());
+    double total = 0.0;
+    for (int pass = 0; pass < 2 && !(total > 0.0); ++pass) {
+        total = 0.0;
+        for (size_t t = 0; t < cumulative.size(); ++t) {
+            const Vec3f le = scene.materials[scene.material[t]].emission;
+            const bool emissive = std::max({le.x, le.y, le.z}) > 0.0f;
+            cumulative[t] = total += (pass == 0 && emissive) ? 0.0 : double(scene.area[t]);
+        }
+    }
+    std::vector<Probe> probes;
+    if (!(total > 0.0)) return probes;
+    Pcg32 rng(seed, /*stream=*/1);
+    while (int(probes.size()) < count) {
+        const double u = rng.next_double() * total;
+        const uint32_t t = uint32_t(
+            std::min<size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), u) -
+                                 cumulative.begin(),
+                             cumulative.size() - 1));
+        const TriangleSample w = uniform_triangle_sample(rng.next_double(), rng.next_double());
+        const Triangle tri{scene.p0[t], scene.p1[t], scene.p2[t]};
+        const Vec3f x = tri.point(w.w0, w.w1, w.w2);
+        const Vec3f n = sides[t] == t ? scene.normal[t] : -scene.normal[t];
+        probes.push_back({to_double(x), to_double(n)});
+    }
+    return probes;
+}
+
+struct ErrorStats {
+    double rms = NAN, max = NAN;
+    size_t used = 0;
+};
+
+// Relative errors of H summed over the channels against the reference, over the probes the
+// reference did not exclude and with reference H > 0 (equal weights: the probes are uniform by
+// area, so this is the area-weighted RMS). The largest is taken over probes brighter than 1% of
+// the mean reference H, where a relative error is meaningful. Values that are not finite (a
+// probe no bake surface faces) are skipped too.
+ErrorStats measure(const std::vector<Vec3f>& values, const std::vector<ReferenceValue>& reference) {
+    double mean = 0.0;
+    size_t counted = 0;
+    for (const ReferenceValue& r : reference) {
+        if (r.excluded) continue;
+        mean += double(r.irradiance.x) + r.irradiance.y + r.irradiance.z;
+        ++counted;
+    }
+    mean = counted ? mean / double(counted) : 0.0;
+    ErrorStats out;
+    double squared = 0.0, worst = 0.0;
+    for (size_t i = 0; i < reference.size() && i < values.size(); ++i) {
+        const ReferenceValue& r = reference[i];
+        const Vec3f h = values[i];
+        if (r.excluded || !std::isfinite(h.x) || !std::isfinite(h.y) || !std::isfinite(h.z))
+            continue;
+        const double ref = double(r.irradiance.x) + r.irradiance.y + r.irradiance.z;
+        if (!(ref > 0.0)) continue;
+        const double e = (double(h.x) + h.y + h.z - ref) / ref;
+        squared += e * e;
+        if (ref > 0.01 * mean) worst = std::max(worst, std::fabs(e));
+        ++out.used;
+    }
+    if (out.used > 0) {
+        out.rms = std::sqrt(squared / double(out.used));
+        out.max = worst;
+    }
+    return out;
+}
+
+std::string number(double x) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.6g", x);
+    return text;
+}
+
+std::string csv_text(const std::vector<Row>& rows) {
+    std::string out = "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb\n";
+    for (const Row& r : rows) {
+        out += r.method + "," + (r.eps < 0 ? "" : number(r.eps)) + "," + number(r.seconds) + "," +
+               number(r.rms) + "," + number(r.max) + "," +
+               (r.links < 0 ? "" : std::to_string(r.links)) + "," +
+               (r.elements < 0 ? "" : std::to_string(r.elements)) + "," + std::to_string(r.rays) +
+               "," + number(r.peak_mb) + "\n";
+    }
+    return out;
+}
+
+std::string cpu_model() {
+    std::ifstream in("/proc/cpuinfo");
+    std::string line;
+    while (std::getline(in, line))
+        if (line.rfind("model name", 0) == 0) {
+            const size_t colon = line.find(':');
+            if (colon != std::string::npos) {
+                const size_t first = line.find_first_not_of(" \t", colon + 1);
+                return first == std::string::npos ? "" : line.substr(first);
+            }
+        }
+    return "unknown (no model name in /proc/cpuinfo)";
+}
+
+// The command as a shell would take it back: arguments with anything but safe characters in
+// single quotes.
+std::string command_line(int argc, char** argv) {
+    std::string out;
+    for (int i = 0; i < argc; ++i) {
+        const std::string a = argv[i];
+        const bool safe = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyz"
+                                                            "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                                            "0123456789-_.,/=:+") ==
+                                            std::string::npos;
+        std::string quoted = a;
+        if (!safe) {
+            quoted = "'";
+            for (char c : a) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+            quoted += "'";
+        }
+        out += (i ? " " : "") + quoted;
+    }
+    return out;
+}
+
+std::string markdown(const Options& o, const std::vector<Row>& rows, size_t probes_used,
+                     size_t excluded, double reference_noise, const std::string& command) {
+    std::ostringstream md;
+    md << "# Error against time: " << o.scene << "\n\n";
+    md << "![relative RMS error against seconds, log-log](error_vs_time.png)\n\n";
+    md << "| method | eps | seconds | rms_rel_error | max_rel_error | links | elements | rays | "
+          "peak_mb |\n";
+    md << "|---|---|---|---|---|---|---|---|---|\n";
+    for (const Row& r : rows)
+        md << "| " << r.method << " | " << (r.eps < 0 ? "" : number(r.eps)) << " | "
+           << number(r.seconds) << " | " << number(r.rms) << " | " << number(r.max) << " | "
+           << (r.links < 0 ? "" : std::to_string(r.links)) << " | "
+           << (r.elements < 0 ? "" : std::to_string(r.elements)) << " | " << r.rays << " | "
+           << number(r.peak_mb) << " |\n";
+    md << "\n";
+    md << "- Methods: `error` (the error-driven oracle) and `bf` (BF refinement), each at eps ";
+    for (size_t i = 0; i < o.eps_list.size(); ++i) md << (i ? ", " : "") << number(o.eps_list[i]);
+    md << "; `reference_spp_N`: the path tracer at N paths per probe (another seed) against "
+          "the full reference.\n";
+    md << "- Probes: " << o.probes << " uniform by area (seed " << o.seed << "), " << excluded
+       << " excluded by the reference (touching another surface), " << probes_used
+       << " with reference H > 0 used. Reference: " << o.reference_spp
+       << " paths per probe; its own relative noise (RMS of standard error / H) is "
+       << number(reference_noise) << ", not subtracted from the errors above.\n";
+    md << "- seconds: the hierarchy build, the Embree scene and the solve (probes not "
+          "included); rays: shadow_rays + direct_rays (bakes), all traced rays (reference); "
+          "peak_mb: the process's peak RSS so far, when the row was measured.\n";
+    md << "\n## Not measured\n\n";
+    for (const char* mode : kNotMeasured)
+        md << "- " << mode << ": not measured: the solver has no such mode yet\n";
+    md << "\n";
+    md << "## Machine\n\n";
+    md << "- nproc: " << std::thread::hardware_concurrency() << "\n";
+    md << "- CPU: " << cpu_model() << "\n\n";
+    md << "## Command\n\n```\n" << command << "\n```\n";
+    return md.str();
+}
+
+// Writes `text` to `path` whole; kIoError naming the path.
+Status write_text(const std::string& path, const std::string& text) {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.close();
+    if (!out) return Status(StatusCode::kIoError, path + ": cannot write");
+    return Status::ok();
+}
+
+}  // namespace
+
+int run_report(Args& args, int argc, char** argv) {
+    for (const std::string_view a : {"--help", "-h"})
+        if (args.contains(a)) return print_usage(usage());
+    Expected<Options> parsed = parse(args);
+    if (!parsed) return usage_error(parsed.status().message(), usage());
+    const Options& o = *parsed;
+    if (o.quiet) set_log_level(LogLevel::kError);
+    const auto total_start = std::chrono::steady_clock::now();
+    ProgressBar bar(!o.quiet);
+    install_sigint_handler(bar.progress());
+    std::vector<std::string> written;
+    // A cancelled or failed run leaves none of its files behind (only those it wrote).
+    auto remove_written = [&] {
+        std::error_code ec;
+        for (const std::string& p : written) std::filesystem::remove(p, ec);
+    };
+    auto interrupted = [&] {
+        bar.finish();
+        remove_written();
+        std::fprintf(stderr, "clusterbake: interrupted; no output written\n");
+        return kExitCancelled;
+    };
+    auto failed = [&](const Status& s) {
+        if (s.code() == StatusCode::kCancelled || bar.progress().cancelled()) return interrupted();
+        bar.finish();
+        remove_written();
+        return fail(s);
+    };
+
+    bar.progress().report("import", 0.0);
+    Expected<ImportResult> imported = import_gltf_file(o.scene);
+    if (!imported) return failed(imported.status());
+    bar.progress().report("import", 1.0);
+    if (bar.progress().cancelled()) return interrupted();
+    Scene& scene = imported->scene;
+    std::vector<std::string> warnings = imported->warnings;
+    if (scene.triangle_count() == 0)
+        return failed(Status(StatusCode::kInvalidInput,
+                             o.scene + ": no triangles left to bake (" +
+                                 std::to_string(imported->dropped_triangles) + " dropped)"));
+    Expected<SceneLight> light = apply_scene_options(scene, o.scene, o.scene_options);
+    if (!light) return failed(light.status());
+    if (Status s = check_scene_has_light(scene, light->sky, o.scene); !s) return failed(s);
+    {
+        std::error_code ec;
+        std::filesystem::create_directories(o.out_dir, ec);
+        if (ec || !std::filesystem::is_directory(o.out_dir, ec))
+            return failed(Status(StatusCode::kIoError,
+                                 o.out_dir + ": cannot create the output directory"));
+    }
+    const TwoSidedScene two_sided = make_two_sided_scene(scene);
+
+    // ---- bakes. The first (error oracle, first eps) places the probes on its output sides;
+    // every bake is evaluated at the same probes.
+    std::vector<Row> rows;
+    std::vector<Probe> probes;
+    const auto place = [&](const std::vector<uint32_t>& sides) {
+        return place_probes(scene, sides, o.probes, o.seed);
+    };
+    for (const Method& method : kMethods)
+        for (double eps : o.eps_list) {
+            Expected<Bake> b =
+                bake(two_sided, light->sky, eps, method.oracle, probes, place, bar.progress());
+            if (!b) return failed(b.status());
+            if (bar.progress().cancelled()) return interrupted();
+            Row row;
+            row.method = method.name;
+            row.eps = eps;
+            row.seconds = b->seconds;
+            row.links = (long long)b->stats.links;
+            row.elements = (long long)b->stats.elements;
+            row.rays = b->stats.shadow_rays + b->stats.direct_rays;
+            row.peak_mb = peak_rss_mb();
+            row.values = std::move(b->probe_values);
+            rows.push_back(std::move(row));
+        }
+
+    // ---- the reference, and its own curve at fewer paths (another seed, the same probes)
+    Expected<PathTracer> tracer = PathTracer::create(scene, light->sky);
+    if (!tracer) return failed(tracer.status());
+    std::vector<Row> reference_rows;
+    for (int spp : {16, 64, 256}) {
+        if (spp >= o.reference_spp) continue;
+        ReferenceSettings settings;
+        settings.samples_per_probe = spp;
+        settings.seed = o.seed + 1;
+        Expected<ReferenceResult> r = tracer->trace(probes, settings, &bar.progress());
+        if (!r) return failed(r.status());
+        Row row;
+        row.method = "reference_spp_" + std::to_string(spp);
+        row.seconds = r->stats.seconds;
+        row.rays = r->stats.rays;
+        row.peak_mb = peak_rss_mb();
+        for (const ReferenceValue& v : r->values) row.values.push_back(v.irradiance);
+        reference_rows.push_back(std::move(row));
+    }
+    ReferenceSettings settings;
+    settings.samples_per_probe = o.reference_spp;
+    settings.seed = o.seed;
+    Expected<ReferenceResult> reference = tracer->trace(probes, settings, &bar.progress());
+    if (!reference) return failed(reference.status());
+    if (bar.progress().cancelled()) return interrupted();
+    const std::vector<ReferenceValue>& ref = reference->values;
+
+    size_t probes_used = 0, unmatched = 0;
+    for (Row& r : rows) {
+        const ErrorStats e = measure(r.values, ref);
+        r.rms = e.rms;
+        r.max = e.max;
+        probes_used = std::max(probes_used, e.used);
+        for (const Vec3f& v : r.values) unmatched += !std::isfinite(v.x);
+    }
+    for (Row& r : reference_rows) {
+        const ErrorStats e = measure(r.values, ref);
+        r.rms = e.rms;
+        r.max = e.max;
+    }
+    double noise = 0.0;
+    size_t noise_count = 0;
+    for (const ReferenceValue& v : ref) {
+        if (v.excluded) continue;
+        const double h = double(v.irradiance.x) + v.irradiance.y + v.irradiance.z;
+        if (!(h > 0.0)) continue;
+        const double se = std::sqrt(double(v.standard_error.x) * v.standard_error.x +
+                                    double(v.standard_error.y) * v.standard_error.y +
+                                    double(v.standard_error.z) * v.standard_error.z);
+        noise += (se / h) * (se / h);
+        ++noise_count;
+    }
+    noise = noise_count ? std::sqrt(noise / double(noise_count)) : NAN;
+    if (unmatched > 0)
+        warnings.push_back(std::to_string(unmatched) +
+                           " probe value(s) of the bakes face no surface; left out");
+    if (probes_used == 0)
+        warnings.push_back("no probe has a reference H > 0: the errors are nan");
+    rows.insert(rows.end(), reference_rows.begin(), reference_rows.end());
+
+    // ---- outputs
+    const std::filesystem::path dir(o.out_dir);
+    const std::string csv_path = (dir / "error_vs_time.csv").string();
+    const std::string png_path = (dir / "error_vs_time.png").string();
+    const std::string md_path = (dir / "report.md").string();
+    if (Status s = write_text(csv_path, csv_text(rows)); !s) return failed(s);
+    written.push_back(csv_path);
+
+    // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
+    constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}};
+    std::vector<PlotSeries> series;
+    for (const Method& method : kMethods) {
+        PlotSeries s{method.name, {}, kColors[series.size() % std::size(kColors)]};
+        for (const Row& r : rows)
+            if (r.method == method.name) s.points.push_back({r.seconds, r.rms});
+        series.push_back(std::move(s));
+    }
+    if (!reference_rows.empty()) {
+        PlotSeries s{"reference", {}, {90, 90, 90}};
+        for (const Row& r : reference_rows) s.points.push_back({r.seconds, r.rms});
+        series.push_back(std::move(s));
+    }
+    ErrorPlotOptions plot_options;
+    plot_options.title = "relative RMS error of H against the path tracer (" +
+                         std::to_string(o.reference_spp) + " spp)";
+    Expected<ImageRgb8> plot = draw_error_plot(series, plot_options);
+    if (!plot) return failed(plot.status());
+    if (Status s = write_png(*plot, png_path); !s) return failed(s);
+    written.push_back(png_path);
+
+    const std::string md = markdown(o, rows, probes_used, reference->stats.excluded, noise,
+                                    command_line(argc, argv));
+    if (Status s = write_text(md_path, md); !s) return failed(s);
+    written.push_back(md_path);
+    if (bar.progress().cancelled()) return interrupted();
+    bar.finish();
+
+    if (!o.quiet) {
+        for (const std::string& w : warnings) log_warning(w);
+        std::fprintf(stderr,
+                     "clusterbake: report: %zu bakes and %zu reference curve points at %zu "
+                     "probes in %.2f s -> %s\n",
+                     rows.size() - reference_rows.size(), reference_rows.size(), probes.size(),
+                     seconds_since(total_start), md_path.c_str());
+    }
+    return kExitOk;
+}
+
+}  // namespace clusterbake::cli

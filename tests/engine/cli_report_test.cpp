@@ -1,0 +1,161 @@
+// `clusterbake report`, run as a real subprocess (run_process.h): usage errors, and a small run on
+// the generated Cornell box (its Light material emits) checking the CSV's header and rows, the
+// plot PNG and report.md.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cli_fixture.h"
+#include "run_process.h"
+#include "stb_image_static.h"
+
+namespace clusterbake {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::ProcessResult;
+using testing::contains;
+using testing::describe;
+using testing::read_text;
+
+// The small run takes a second or two; only a hang trips this.
+constexpr std::chrono::seconds kTimeout{120};
+
+std::vector<std::string> split(const std::string& text, char separator) {
+    std::vector<std::string> out;
+    std::string item;
+    std::istringstream in(text);
+    while (std::getline(in, item, separator)) out.push_back(item);
+    if (!text.empty() && text.back() == separator) out.push_back("");
+    return out;
+}
+
+bool finite_number(const std::string& text) {
+    if (text.empty()) return false;
+    char* end = nullptr;
+    const double x = std::strtod(text.c_str(), &end);
+    return end == text.c_str() + text.size() && std::isfinite(x);
+}
+
+class CliReportTest : public testing::CliFixture {
+protected:
+    CliReportTest() : CliFixture("report", kTimeout) {}
+
+    void cornell_box(fs::path& out) const {
+        out = path("cornell box.glb");
+        const ProcessResult r = run({"sample", "cornell_box", out.string()});
+        ASSERT_EQ(r.exit_code, 0) << describe(r);
+    }
+};
+
+constexpr const char* kUsage = "usage: clusterbake report";
+
+TEST_F(CliReportTest, UsageErrors) {
+    fs::path scene;
+    ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
+    const std::string out = path("out dir").string();
+    expect_usage_error({"report"}, kUsage, "no SCENE given");
+    expect_usage_error({"report", scene.string()}, kUsage, "no --out DIR given");
+    expect_usage_error({"report", scene.string(), "--out"}, kUsage, "--out");
+    expect_usage_error({"report", scene.string(), "--out", out, "--eps-list", "0.1,0"}, kUsage,
+                       "--eps-list");
+    expect_usage_error({"report", scene.string(), "--out", out, "--eps-list", "0.1,,0.2"}, kUsage,
+                       "--eps-list");
+    expect_usage_error({"report", scene.string(), "--out", out, "--eps-list", "2"}, kUsage,
+                       "--eps-list");
+    expect_usage_error({"report", scene.string(), "--out", out, "--probes", "0"}, kUsage,
+                       "--probes");
+    expect_usage_error({"report", scene.string(), "--out", out, "--reference-spp", "1"}, kUsage,
+                       "--reference-spp");
+    expect_usage_error({"report", scene.string(), "--out", out, "--seed", "x"}, kUsage, "--seed");
+    expect_usage_error({"report", scene.string(), "--out", out, "--bogus"}, kUsage, "--bogus");
+    expect_usage_error({"report", scene.string(), "--out", out, "--emission", "Nope"}, kUsage,
+                       "--emission");
+    EXPECT_FALSE(fs::exists(out));
+
+    const ProcessResult help = run({"report", "--help"});
+    EXPECT_EQ(help.exit_code, 0) << describe(help);
+    EXPECT_TRUE(contains(help.out, kUsage)) << help.out;
+}
+
+TEST_F(CliReportTest, MissingSceneIsALocatedFailure) {
+    const std::string missing = path("no such.glb").string();
+    const ProcessResult r = run({"report", missing, "--out", path("out").string(), "--quiet"});
+    EXPECT_NE(r.exit_code, 0) << describe(r);
+    EXPECT_TRUE(contains(r.err, missing)) << r.err;
+}
+
+TEST_F(CliReportTest, CornellBoxSmallRun) {
+    fs::path scene;
+    ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
+    const fs::path out = path("report out");
+    const ProcessResult r = run({"report", scene.string(), "--eps-list", "0.3,0.1", "--probes",
+                                 "40", "--reference-spp", "64", "--out", out.string()});
+    ASSERT_EQ(r.exit_code, 0) << describe(r);
+    EXPECT_EQ(r.out, "");
+
+    // The CSV: the header, 2 methods x 2 eps, then the reference curve below 64 spp (16 only).
+    const std::vector<std::string> lines = split(read_text(out / "error_vs_time.csv"), '\n');
+    ASSERT_GE(lines.size(), 2u);
+    EXPECT_EQ(lines[0], "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb");
+    std::map<std::string, int> per_method;
+    size_t rows = 0;
+    for (size_t i = 1; i < lines.size(); ++i) {
+        if (lines[i].empty()) continue;
+        SCOPED_TRACE(lines[i]);
+        ++rows;
+        const std::vector<std::string> f = split(lines[i], ',');
+        ASSERT_EQ(f.size(), 9u);
+        ++per_method[f[0]];
+        const bool reference = f[0].rfind("reference_spp_", 0) == 0;
+        for (size_t c : {2u, 3u, 4u, 7u, 8u}) EXPECT_TRUE(finite_number(f[c])) << "column " << c;
+        EXPECT_GT(std::strtod(f[3].c_str(), nullptr), 0.0);
+        if (reference) {
+            EXPECT_EQ(f[1], "");
+            EXPECT_EQ(f[5], "");
+            EXPECT_EQ(f[6], "");
+        } else {
+            EXPECT_TRUE(f[1] == "0.3" || f[1] == "0.1") << f[1];
+            for (size_t c : {5u, 6u}) {
+                EXPECT_TRUE(finite_number(f[c])) << "column " << c;
+                EXPECT_GT(std::strtod(f[c].c_str(), nullptr), 0.0);
+            }
+            // A relative error of H against a 64-spp reference: far below 1 for any sane bake.
+            EXPECT_LT(std::strtod(f[3].c_str(), nullptr), 1.0);
+        }
+    }
+    EXPECT_EQ(rows, 5u);
+    EXPECT_EQ(per_method["error"], 2);
+    EXPECT_EQ(per_method["bf"], 2);
+    EXPECT_EQ(per_method["reference_spp_16"], 1);
+
+    // The plot decodes, at the default size.
+    int w = 0, h = 0, channels = 0;
+    unsigned char* pixels =
+        stbi_load((out / "error_vs_time.png").string().c_str(), &w, &h, &channels, 3);
+    ASSERT_NE(pixels, nullptr) << stbi_failure_reason();
+    EXPECT_EQ(w, 800);
+    EXPECT_EQ(h, 600);
+    // Not blank: a white background with ink on it.
+    size_t dark = 0;
+    for (int i = 0; i < w * h; ++i) dark += pixels[3 * i] < 100 && pixels[3 * i + 1] < 100;
+    EXPECT_GT(dark, 1000u);
+    stbi_image_free(pixels);
+
+    const std::string md = read_text(out / "report.md");
+    for (const char* part : {"| error |", "| bf |", "reference_spp_16", "error_vs_time.png",
+                             "isotropic clusters", "Jacobi", "quadratic initial linking",
+                             "not measured: the solver has no such mode yet", "nproc",
+                             "--eps-list 0.3,0.1"})
+        EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
+}
+
+}  // namespace
+}  // namespace clusterbake
