@@ -30,8 +30,8 @@ constexpr double kMaxClusterFormFactor = 0.03;
 // B is rho times its error in H) but never by less than this: the bake outputs H itself
 // ("lighting" = H / pi), which must be right on a black floor too.
 constexpr double kMinReceiverWeight = 0.25;
-// The energy normalisation (see radiosity.h) rescales a leaf's gathered irradiance by at most
-// this factor either way; beyond it the links are too far off for a rescale to be trusted.
+// The energy normalisation (see radiosity.h) raises an enclosed leaf's gathered irradiance by
+// at most this factor; beyond it the links are too far off for a rescale to be trusted.
 constexpr float kMaxNormalisation = 1.5f;
 
 // A link gathers light at `receiver` from `sender`. For two surfaces, `coefficient` is the form
@@ -615,12 +615,15 @@ private:
             const float c = coverage_[e];
             float k = 1.0f;
             if (c > 0.0f) {
-                if (enclosed_[e]) {
-                    k = std::clamp(1.0f / c, 1.0f / kMaxNormalisation, kMaxNormalisation);
-                    ++enclosed;
-                } else if (c > 1.0f) {
-                    k = std::max(1.0f / c, 1.0f / kMaxNormalisation);
+                // Over-coverage is always removed in full (a leaf gathering more than its
+                // hemisphere is what lets a stiff or coarsely linked scene diverge); an
+                // enclosed leaf's under-coverage is made up by at most kMaxNormalisation.
+                if (c > 1.0f) {
+                    k = 1.0f / c;
+                } else if (enclosed_[e]) {
+                    k = std::min(1.0f / c, kMaxNormalisation);
                 }
+                if (enclosed_[e]) ++enclosed;
             }
             normaliser_[e] = k;
             row_sum_[e] = std::min(1.0f, k * c);

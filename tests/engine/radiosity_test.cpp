@@ -284,7 +284,7 @@ TEST(Radiosity, MaxSecondsCutsRefinementShortButStillSolves) {
     double lit = 0.0;
     for (uint32_t t = 0; t < scene.triangle_count(); ++t) {
         const Vec3f h = solution->triangle_irradiance(t);
-        ASSERT_TRUE(std::isfinite(h.x) && h.x >= 0.0f) << "triangle " << t;
+        ASSERT_TRUE(std::isfinite(h.x) && h.x >= 0.0f) << "triangle " << t << ": " << h.x << ", sweeps " << solution->stats.sweeps << ", final change " << solution->stats.final_change;
         lit += h.x;
     }
     EXPECT_GT(lit, 0.0) << "a cut-short bake must still carry light";

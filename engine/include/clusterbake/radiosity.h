@@ -34,7 +34,7 @@
 // refinement a coverage pass gathers with B = 1 everywhere: each leaf's coverage c is what its
 // links see of its hemisphere. A leaf none of whose escape rays (direct_light.h) leaves the
 // scene is enclosed, its true coverage is 1, and its gathered irradiance is scaled by 1 / c
-// (within [1/1.5, 1.5]); any other leaf is only capped at c <= 1. No leaf can then gather more
+// (raised by at most 1.5); any other leaf is only capped at c <= 1. No leaf can then gather more
 // than its hemisphere, which keeps stiff scenes stable, and a closed furnace comes out exact
 // (B = E / (1 - rho) to 4e-4 at rho 0.9999). The cost: the rescale is per leaf, so where coarse
 // links from surfaces that never carry light (black walls) over-cover a leaf, it takes a little
