@@ -1,8 +1,6 @@
 // clusterbake bake: import a scene, build (or load) its cluster hierarchy, solve the radiosity
 // with Embree shadow rays, and write the input glTF back as a GLB with the light per vertex
 // (gltf_export.h, `original` mesh mode), optionally with a JSON report of every stage.
-#include <signal.h>
-#include <sys/resource.h>
 
 #include <algorithm>
 #include <array>
@@ -179,31 +177,7 @@ Expected<Options> parse(Args& args) {
     return o;
 }
 
-// Ctrl-C: the handler only sets the cancellation flag (a lock-free atomic store, which is
-// async-signal-safe); the engine polls it and returns kCancelled. SA_RESETHAND makes a second
-// Ctrl-C kill the process the default way.
-Progress* g_cancel_target = nullptr;
 
-extern "C" void on_sigint(int) {
-    if (g_cancel_target) g_cancel_target->cancel();
-}
-
-void install_sigint_handler(Progress& progress) {
-    g_cancel_target = &progress;
-    struct sigaction action {};
-    action.sa_handler = on_sigint;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = SA_RESETHAND;
-    sigaction(SIGINT, &action, nullptr);
-}
-
-constexpr int kExitCancelled = 130;  // 128 + SIGINT, as a shell reports it
-
-double peak_rss_mb() {
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
-    return double(usage.ru_maxrss) / 1024.0;  // Linux: kilobytes
-}
 
 Expected<std::vector<uint8_t>> read_file(const std::string& path) {
     std::ifstream in(path, std::ios::binary);

@@ -1,11 +1,38 @@
 #include "cli.h"
 
+#include <signal.h>
+#include <sys/resource.h>
+
 #include <unistd.h>
 
 #include <charconv>
 #include <cstdio>
 
 namespace clusterbake::cli {
+
+namespace {
+// The handler only sets the cancellation flag (a lock-free atomic store, which is
+// async-signal-safe). SA_RESETHAND restores the default action for a second Ctrl-C.
+Progress* g_cancel_target = nullptr;
+extern "C" void on_sigint(int) {
+    if (g_cancel_target) g_cancel_target->cancel();
+}
+}  // namespace
+
+void install_sigint_handler(Progress& progress) {
+    g_cancel_target = &progress;
+    struct sigaction action {};
+    action.sa_handler = on_sigint;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESETHAND;
+    sigaction(SIGINT, &action, nullptr);
+}
+
+double peak_rss_mb() {
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    return double(usage.ru_maxrss) / 1024.0;  // Linux: kilobytes
+}
 
 int exit_code_for(const Status& status) {
     switch (status.code()) {

@@ -14,6 +14,14 @@ namespace clusterbake::cli {
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;
 inline constexpr int kExitBadInput = 2;
+inline constexpr int kExitCancelled = 130;  // 128 + SIGINT, as a shell reports it
+
+// Ctrl-C cancels `progress` (the engine polls it and returns kCancelled); a second Ctrl-C kills
+// the process the default way. One command per process, so one target.
+void install_sigint_handler(Progress& progress);
+
+// The peak resident memory of this process so far, MiB.
+double peak_rss_mb();
 
 int exit_code_for(const Status& status);
 // Prints "clusterbake: <message>" on stderr and returns the matching exit code.

@@ -1,7 +1,6 @@
 // clusterbake reference: the independent Monte Carlo reference (path_tracer.h). Imports a
 // scene, applies the same scene options as bake (so one description means the same light in
 // both), and writes the irradiance H and its standard error at each probe.
-#include <signal.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -93,26 +92,6 @@ Expected<Options> parse(Args& args) {
     return o;
 }
 
-// Ctrl-C: the handler only sets the cancellation flag (a lock-free atomic store, which is
-// async-signal-safe); the tracer polls it and returns kCancelled. SA_RESETHAND makes a second
-// Ctrl-C kill the process the default way. (extern "C" names are global even in an anonymous
-// namespace, hence a name of its own beside bake's handler.)
-Progress* g_cancel_target = nullptr;
-
-extern "C" void on_reference_sigint(int) {
-    if (g_cancel_target) g_cancel_target->cancel();
-}
-
-void install_sigint_handler(Progress& progress) {
-    g_cancel_target = &progress;
-    struct sigaction action {};
-    action.sa_handler = on_reference_sigint;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = SA_RESETHAND;
-    sigaction(SIGINT, &action, nullptr);
-}
-
-constexpr int kExitCancelled = 130;  // 128 + SIGINT, as a shell reports it
 
 }  // namespace
 

@@ -3,8 +3,6 @@
 // (path_tracer.h) at probes placed uniformly by area, and writes a CSV, a log-log plot and a
 // Markdown summary. The reference's own error against its time (fewer paths per probe against
 // the full count) is drawn beside, so the solver is compared with simply tracing longer.
-#include <signal.h>
-#include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
@@ -129,36 +127,11 @@ Expected<Options> parse(Args& args) {
     return o;
 }
 
-// Ctrl-C: the handler only sets the cancellation flag (a lock-free atomic store, which is
-// async-signal-safe); the solver and the tracer poll it and return kCancelled. SA_RESETHAND
-// makes a second Ctrl-C kill the process the default way. (extern "C" names are global even in
-// an anonymous namespace, hence a name of its own.)
-Progress* g_cancel_target = nullptr;
-
-extern "C" void on_report_sigint(int) {
-    if (g_cancel_target) g_cancel_target->cancel();
-}
-
-void install_sigint_handler(Progress& progress) {
-    g_cancel_target = &progress;
-    struct sigaction action {};
-    action.sa_handler = on_report_sigint;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = SA_RESETHAND;
-    sigaction(SIGINT, &action, nullptr);
-}
-
-constexpr int kExitCancelled = 130;  // 128 + SIGINT, as a shell reports it
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-double peak_rss_mb() {
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
-    return double(usage.ru_maxrss) / 1024.0;  // Linux: kilobytes
-}
 
 struct Method {
     const char* name;
