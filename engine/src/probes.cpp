@@ -1,5 +1,6 @@
 #include "clusterbake/probes.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +12,7 @@
 #include <utility>
 
 #include "atomic_write.h"
+#include "clusterbake/sampling.h"
 
 namespace clusterbake {
 namespace {
@@ -246,6 +248,36 @@ Status write_probe_values(const std::string& path, const std::vector<Vec3f>& irr
     const std::string text = format_probe_values(irradiance);
     return detail::write_file_atomic(
         path, std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
+}
+
+std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides, int count,
+                                uint64_t seed) {
+    std::vector<double> cumulative(scene.triangle_count());
+    double total = 0.0;
+    for (int pass = 0; pass < 2 && !(total > 0.0); ++pass) {
+        total = 0.0;
+        for (size_t t = 0; t < cumulative.size(); ++t) {
+            const Vec3f le = scene.materials[scene.material[t]].emission;
+            const bool emissive = std::max({le.x, le.y, le.z}) > 0.0f;
+            cumulative[t] = total += (pass == 0 && emissive) ? 0.0 : double(scene.area[t]);
+        }
+    }
+    std::vector<Probe> probes;
+    if (!(total > 0.0)) return probes;
+    Pcg32 rng(seed, /*stream=*/1);
+    while (int(probes.size()) < count) {
+        const double u = rng.next_double() * total;
+        const uint32_t t = uint32_t(
+            std::min<size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), u) -
+                                 cumulative.begin(),
+                             cumulative.size() - 1));
+        const TriangleSample w = uniform_triangle_sample(rng.next_double(), rng.next_double());
+        const Triangle tri{scene.p0[t], scene.p1[t], scene.p2[t]};
+        const Vec3f x = tri.point(w.w0, w.w1, w.w2);
+        const Vec3f n = sides[t] == t ? scene.normal[t] : -scene.normal[t];
+        probes.push_back({to_double(x), to_double(n)});
+    }
+    return probes;
 }
 
 }  // namespace clusterbake

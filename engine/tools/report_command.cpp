@@ -194,39 +194,6 @@ Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
     return out;
 }
 
-// Probes uniform by area over the input triangles, each on the side the bake outputs (the lit
-// one). Emissive triangles are left out while anything else has area: a lamp's own H is near 0,
-// where a relative error says nothing.
-std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides, int count,
-                                uint64_t seed) {
-    std::vector<double> cumulative(scene.triangle_count());
-    double total = 0.0;
-    for (int pass = 0; pass < 2 && !(total > 0.0); ++pass) {
-        total = 0.0;
-        for (size_t t = 0; t < cumulative.size(); ++t) {
-            const Vec3f le = scene.materials[scene.material[t]].emission;
-            const bool emissive = std::max({le.x, le.y, le.z}) > 0.0f;
-            cumulative[t] = total += (pass == 0 && emissive) ? 0.0 : double(scene.area[t]);
-        }
-    }
-    std::vector<Probe> probes;
-    if (!(total > 0.0)) return probes;
-    Pcg32 rng(seed, /*stream=*/1);
-    while (int(probes.size()) < count) {
-        const double u = rng.next_double() * total;
-        const uint32_t t = uint32_t(
-            std::min<size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), u) -
-                                 cumulative.begin(),
-                             cumulative.size() - 1));
-        const TriangleSample w = uniform_triangle_sample(rng.next_double(), rng.next_double());
-        const Triangle tri{scene.p0[t], scene.p1[t], scene.p2[t]};
-        const Vec3f x = tri.point(w.w0, w.w1, w.w2);
-        const Vec3f n = sides[t] == t ? scene.normal[t] : -scene.normal[t];
-        probes.push_back({to_double(x), to_double(n)});
-    }
-    return probes;
-}
-
 struct ErrorStats {
     double rms = NAN, max = NAN;
     size_t used = 0;

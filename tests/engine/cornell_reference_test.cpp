@@ -46,23 +46,8 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     std::vector<Vec3f> triangle_h(two_sided.scene.triangle_count());
     for (uint32_t t = 0; t < triangle_h.size(); ++t) triangle_h[t] = solution->triangle_irradiance(t);
     const std::vector<uint32_t> sides = output_sides(two_sided, triangle_h);
-    std::vector<double> cumulative;
-    double total = 0.0;
-    for (float a : scene.area) cumulative.push_back(total += a);
-    Pcg32 rng(2026);
-    std::vector<Probe> probes;
     constexpr int kProbes = 300;
-    while (probes.size() < kProbes) {
-        const double u = rng.next_double() * total;
-        const uint32_t t = uint32_t(std::lower_bound(cumulative.begin(), cumulative.end(), u) -
-                                    cumulative.begin());
-        if (scene.materials[scene.material[t]].name == "Light") continue;  // H there is 0
-        const TriangleSample w = uniform_triangle_sample(rng.next_double(), rng.next_double());
-        const Triangle tri{scene.p0[t], scene.p1[t], scene.p2[t]};
-        const Vec3f x = tri.point(w.w0, w.w1, w.w2);
-        const Vec3f n = sides[t] == t ? scene.normal[t] : -scene.normal[t];
-        probes.push_back({to_double(x), to_double(n)});
-    }
+    const std::vector<Probe> probes = place_probes(scene, sides, kProbes, 2026);
     const ProbeResults ours = evaluate_probes(two_sided.scene, *tree, *solution, probes);
 
     ReferenceSettings reference_settings;
@@ -99,7 +84,8 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
                 "%.4f), largest %.3f; %zu links, %zu elements\n",
                 used, rms, raw_rms, noise_rms, worst, solution->stats.links,
                 solution->stats.elements);
-    // The solver issue asks for at most 5%. NOT MET yet: measured 0.143 at the default eps
+    // The solver issue asks for at most 5%. NOT MET yet: measured 0.125 at the default eps
+    // (0.144 with another 300-probe set)
     // (0.105 on the project's own one-sided Cornell box sample). The largest errors are at
     // probes in corners and along edges, where the piecewise-constant leaf value differs most
     // from the point value, and on the ceiling beside the light, which hangs 1 cm below it.

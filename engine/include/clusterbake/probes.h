@@ -96,4 +96,12 @@ std::string format_probe_values(const std::vector<Vec3f>& irradiance);
 // file); kIoError naming the path on failure.
 Status write_probe_values(const std::string& path, const std::vector<Vec3f>& irradiance);
 
+// `count` probes uniform by area over the scene's triangles (seeded, Pcg32 stream 1), each with
+// the normal of the side the bake outputs: sides[t] == t for the front, anything else for the
+// back (output_sides in two_sided.h). Emissive triangles are left out while anything else has
+// area: a lamp's own H is near 0, where a relative error says nothing. Empty for a scene of no
+// area. For the reference comparisons (report command, tests).
+std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides, int count,
+                                uint64_t seed);
+
 }  // namespace clusterbake
