@@ -85,8 +85,8 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
                 used, rms, raw_rms, noise_rms, worst, solution->stats.links,
                 solution->stats.elements);
     // The solver issue asks for at most 5%. NOT MET yet: measured 0.125 at the default eps
-    // (0.144 with another 300-probe set)
-    // (0.105 on the project's own one-sided Cornell box sample). The largest errors are at
+    // (0.144 with another 300-probe set; 0.105 on the project's own one-sided Cornell box
+    // sample). The largest errors are at
     // probes in corners and along edges, where the piecewise-constant leaf value differs most
     // from the point value, and on the ceiling beside the light, which hangs 1 cm below it.
     // Held at 0.2 as a regression guard.
