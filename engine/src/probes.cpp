@@ -11,6 +11,8 @@
 #include <span>
 #include <utility>
 
+#include <tbb/parallel_for.h>
+
 #include "atomic_write.h"
 #include "clusterbake/sampling.h"
 
@@ -213,18 +215,23 @@ Vec3f probe_irradiance(const RadiositySolution& solution, uint32_t triangle, con
 }
 
 ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
-                             const RadiositySolution& solution, const std::vector<Probe>& probes) {
+                             const RadiositySolution& solution, const std::vector<Probe>& probes,
+                             const FinalGather* gather) {
     ProbeResults out;
-    out.irradiance.reserve(probes.size());
-    for (const Probe& p : probes) {
-        const std::optional<FacingPoint> hit = nearest_facing_point(scene, tree, p);
-        if (!hit) {
-            out.irradiance.push_back(Vec3f(std::numeric_limits<float>::quiet_NaN()));
-            ++out.unmatched;
-            continue;
-        }
-        out.irradiance.push_back(probe_irradiance(solution, hit->triangle, hit->point));
-    }
+    out.irradiance.assign(probes.size(), Vec3f(std::numeric_limits<float>::quiet_NaN()));
+    std::vector<uint8_t> matched(probes.size(), 0);
+    // Each probe is independent and seeded by its index: the same values on any thread count.
+    tbb::parallel_for(size_t(0), probes.size(), [&](size_t i) {
+        const std::optional<FacingPoint> hit = nearest_facing_point(scene, tree, probes[i]);
+        if (!hit) return;
+        matched[i] = 1;
+        out.irradiance[i] =
+            gather ? gather->irradiance(Vec3f{float(hit->point.x), float(hit->point.y),
+                                                   float(hit->point.z)},
+                                             hit->triangle, i)
+                   : probe_irradiance(solution, hit->triangle, hit->point);
+    });
+    out.unmatched = size_t(std::count(matched.begin(), matched.end(), uint8_t(0)));
     return out;
 }
 

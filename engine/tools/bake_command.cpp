@@ -71,7 +71,8 @@ constexpr std::string_view kUsage =
     "  --preview-exr     the same view as linear radiance (no exposure, unclamped) to P.exr\n"
     "  --probes          probes, one x,y,z,nx,ny,nz line each (world space; # comments); with\n"
     "  --probes-out      one Hr,Hg,Hb line per probe: the solved irradiance at the nearest\n"
-    "                    surface point whose normal faces the probe's (nan,nan,nan: none)\n"
+    "                    surface point whose normal faces the probe's (nan,nan,nan: none),\n"
+    "                    gathered at that point from the solved radiosity\n"
     "  --quiet           no progress, warnings or summary on stderr\n";
 
 struct Options {
@@ -495,7 +496,11 @@ int run_bake(Args& args) {
         stages.push_back({"probes", false, 0.0, "no --probes"});
     } else {
         start = std::chrono::steady_clock::now();
-        const ProbeResults probed = evaluate_probes(solver_scene, tree, *solution, *probes);
+        // The value at each probe's point, gathered from the solved radiosity (final_gather.h),
+        // rather than the constant of the leaf element holding it.
+        const FinalGather gather(solver_scene, *solution, visibility->get(), &light->sky);
+        const ProbeResults probed =
+            evaluate_probes(solver_scene, tree, *solution, *probes, &gather);
         if (Status s = write_probe_values(o.probes_out, probed.irradiance); !s) return failed(s);
         written.paths.push_back(o.probes_out);
         if (probed.unmatched > 0)
@@ -504,7 +509,8 @@ int run_bake(Args& args) {
                                " face no surface; written as nan,nan,nan");
         stages.push_back({"probes", true, seconds_since(start),
                           "--probes: " + std::to_string(probes->size()) + " probe(s) from " +
-                              o.probes + " -> " + o.probes_out});
+                              o.probes + " -> " + o.probes_out + ", final gather, " +
+                              std::to_string(gather.rays()) + " shadow rays"});
         if (cancelled()) return kExitCancelled;
     }
 

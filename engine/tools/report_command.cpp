@@ -161,10 +161,12 @@ struct Bake {
     double seconds = 0.0;
     RadiosityStats stats;
     std::vector<Vec3f> probe_values;
+    size_t gather_rays = 0;
 };
 
-// Build, visibility and solve (the timed part), then the probes (untimed). The probes need a
-// bake's output sides: when `probes` is empty, place(sides) fills it first.
+// Build, visibility and solve, then the final gather at the probes: both timed, the placing of
+// the probes not. The probes need a bake's output sides: when `probes` is empty, place(sides)
+// fills it first.
 Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
                     RadiositySettings::Oracle oracle, std::vector<Probe>& probes,
                     const std::function<std::vector<Probe>(const std::vector<uint32_t>&)>& place,
@@ -190,7 +192,12 @@ Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
     for (uint32_t t = 0; t < triangle_h.size(); ++t) triangle_h[t] = solution->triangle_irradiance(t);
     const std::vector<uint32_t> sides = output_sides(two_sided, triangle_h);
     if (probes.empty()) probes = place(sides);
-    out.probe_values = evaluate_probes(scene, *tree, *solution, probes).irradiance;
+    // The probes' values are part of the answer, so their final gather counts in the time.
+    const auto gather_start = std::chrono::steady_clock::now();
+    const FinalGather gather(scene, *solution, visibility->get(), &sky);
+    out.probe_values = evaluate_probes(scene, *tree, *solution, probes, &gather).irradiance;
+    out.gather_rays = gather.rays();
+    out.seconds += seconds_since(gather_start);
     return out;
 }
 
@@ -311,8 +318,9 @@ std::string markdown(const Options& o, const std::vector<Row>& rows, size_t prob
        << " with reference H > 0 used. Reference: " << o.reference_spp
        << " paths per probe; its own relative noise (RMS of standard error / H) is "
        << number(reference_noise) << ", not subtracted from the errors above.\n";
-    md << "- seconds: the hierarchy build, the Embree scene and the solve (probes not "
-          "included); rays: shadow_rays + direct_rays (bakes), all traced rays (reference); "
+    md << "- seconds: the hierarchy build, the Embree scene, the solve and the final gather at "
+          "the probes (final_gather.h); rays: shadow_rays + direct_rays + the gather's (bakes), "
+          "all traced rays (reference); "
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
     md << "\n## Not measured\n\n";
     for (const char* mode : kNotMeasured)
@@ -407,7 +415,7 @@ int run_report(Args& args, int argc, char** argv) {
             row.seconds = b->seconds;
             row.links = (long long)b->stats.links;
             row.elements = (long long)b->stats.elements;
-            row.rays = b->stats.shadow_rays + b->stats.direct_rays;
+            row.rays = b->stats.shadow_rays + b->stats.direct_rays + b->gather_rays;
             row.peak_mb = peak_rss_mb();
             row.values = std::move(b->probe_values);
             rows.push_back(std::move(row));

@@ -21,7 +21,8 @@
 //   d) the gas station of ../shared under Sky::constant({1,1,1}) (skipped when absent).
 //
 //   build-bench/bake_bench [--eps X] [--scenes DIR]
-// --eps overrides RadiositySettings::eps for every bake (default: the solver's default, 0.01).
+// --eps overrides RadiositySettings::eps for every bake (default: the solver's default, 0.002;
+// the figures below were measured when it was 0.01).
 // Measured on a loaded 2-core machine: at the default eps the 10k scene alone took 87 s, so the
 // default run does NOT fit in 5 minutes; --eps 0.1 is the quick run.
 #include <embree3/rtcore.h>

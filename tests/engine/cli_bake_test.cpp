@@ -26,6 +26,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "clusterbake/radiosity.h"
 #include "clusterbake/vec.h"
 #include "cli_fixture.h"
 #include "run_process.h"
@@ -185,7 +186,7 @@ TEST_F(CliBake, BakesTheCornellBoxWithAReport) {
     EXPECT_GT(report["sweeps"].get<double>(), 0.0);
     EXPECT_GT(report["shadow_rays"].get<double>(), 0.0) << "Embree was not used";
     EXPECT_GT(report["peak_rss_mb"].get<double>(), 1.0);
-    EXPECT_EQ(report["eps"].get<double>(), 0.01);
+    EXPECT_EQ(report["eps"].get<double>(), RadiositySettings{}.eps);  // the default
     EXPECT_EQ(report["output"], "lighting");
 }
 
@@ -406,9 +407,10 @@ TEST_F(CliBake, PreviewWritesPngAndExrAndReportsTheStage) {
     const fs::path png = path("pre view.png");
     const fs::path exr = path("pre view.exr");
     const fs::path report_file = path("report.json");
-    const ProcessResult r = run({"bake", scene.string(), "-o", out.string(), "--preview",
-                                 png.string(), "--preview-exr", exr.string(), "--report",
-                                 report_file.string(), "--quiet"});
+    // A coarse eps: this tests the preview's plumbing, not the solve.
+    const ProcessResult r = run({"bake", scene.string(), "-o", out.string(), "--eps", "0.01",
+                                 "--preview", png.string(), "--preview-exr", exr.string(),
+                                 "--report", report_file.string(), "--quiet"});
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     EXPECT_EQ(file_head(png, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << png;
     EXPECT_EQ(file_head(exr, 4), std::string("\x76\x2f\x31\x01", 4)) << exr << " is no EXR";

@@ -1,7 +1,8 @@
 // The solver against the independent Monte Carlo reference (path_tracer.h) on the Cornell box of
 // ../shared (its materials are doubleSided; the light is the material "Light" at Le = 17,12,4):
 // the area-weighted relative RMS of the irradiance over a few hundred probes placed uniformly by
-// area, at the default eps. The issue's bound is 5%; see the assertion for where it stands.
+// area, at the default eps, each probe's value gathered at its point (final_gather.h). The
+// issue's bound is 5%.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -48,10 +49,14 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     const std::vector<uint32_t> sides = output_sides(two_sided, triangle_h);
     constexpr int kProbes = 300;
     const std::vector<Probe> probes = place_probes(scene, sides, kProbes, 2026);
-    const ProbeResults ours = evaluate_probes(two_sided.scene, *tree, *solution, probes);
+    const FinalGather gather(two_sided.scene, *solution, visibility->get(), nullptr);
+    const ProbeResults ours = evaluate_probes(two_sided.scene, *tree, *solution, probes, &gather);
 
     ReferenceSettings reference_settings;
-    reference_settings.samples_per_probe = 1024;
+    // The reference's noise is heavy-tailed here (paths that find the bright gap between the
+    // lamp's back and the ceiling): at 1024 paths it was 7% RMS and inflated the measured error
+    // from 0.105 to 0.125 even after subtraction; at 16384 it is 2%.
+    reference_settings.samples_per_probe = 16384;
     Expected<std::vector<ReferenceValue>> reference =
         trace_reference(scene, Sky{}, probes, reference_settings);
     ASSERT_TRUE(reference) << reference.status().to_string();
@@ -80,17 +85,14 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     const double raw_rms = std::sqrt(squared / used);
     const double noise_rms = std::sqrt(noise / used);
     const double rms = std::sqrt(std::max(0.0, squared / used - noise / used));
-    std::printf("  %d probes: relative RMS %.4f (%.4f before removing the reference's noise "
+    std::printf("  %d probes: relative RMS %.5f (%.5f before removing the reference's noise "
                 "%.4f), largest %.3f; %zu links, %zu elements\n",
                 used, rms, raw_rms, noise_rms, worst, solution->stats.links,
                 solution->stats.elements);
-    // The solver issue asks for at most 5%. NOT MET yet: measured 0.125 at the default eps
-    // (0.144 with another 300-probe set; 0.105 on the project's own one-sided Cornell box
-    // sample). The largest errors are at
-    // probes in corners and along edges, where the piecewise-constant leaf value differs most
-    // from the point value, and on the ceiling beside the light, which hangs 1 cm below it.
-    // Held at 0.2 as a regression guard.
-    EXPECT_LE(rms, 0.2);
+    // The solver issue's bound. Measured 0.0455 (0.0496 before removing the reference's noise):
+    // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 20% low), at a
+    // probe 1 mm above the floor and inside the short block's coincident faces.
+    EXPECT_LE(rms, 0.05);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/scene_generators.h"
+#include "test_scenes.h"
 
 namespace clusterbake {
 namespace {
@@ -79,17 +80,7 @@ TEST(ProbesClosestPoint, EveryVoronoiRegion) {
     expect({1, 1, 0}, {0.5, 0.5, 0});       // edge bc
 }
 
-// A grid of cells x cells quads from `origin` along u and v (front side u x v).
-void add_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells) {
-    const float step = 1.0f / float(cells);
-    for (int i = 0; i < cells; ++i)
-        for (int j = 0; j < cells; ++j) {
-            const Vec3f a = origin + u * (float(i) * step) + v * (float(j) * step);
-            const Vec3f b = a + u * step, c = a + u * step + v * step, d = a + v * step;
-            scene.add_triangle(a, b, c, 0, 0);
-            scene.add_triangle(a, c, d, 0, 0);
-        }
-}
+using testing::add_grid;
 
 // The unit cube seen from inside: every face's front faces into it. The floor (y = 0, normal
 // +y) emits, so that a solve has light to spread.

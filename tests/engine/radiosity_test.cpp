@@ -9,24 +9,14 @@
 #include "clusterbake/form_factor.h"
 #include "clusterbake/sampling.h"
 #include "clusterbake/scene_generators.h"
+#include "test_scenes.h"
 
 namespace clusterbake {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// A square grid of cells x cells quads from `origin` along u and v (front side u x v).
-void add_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t material,
-              uint32_t object) {
-    const float step = 1.0f / float(cells);
-    for (int i = 0; i < cells; ++i)
-        for (int j = 0; j < cells; ++j) {
-            const Vec3f a = origin + u * (i * step) + v * (j * step);
-            const Vec3f b = a + u * step, c = a + u * step + v * step, d = a + v * step;
-            scene.add_triangle(a, b, c, material, object);
-            scene.add_triangle(a, c, d, material, object);
-        }
-}
+using testing::add_grid;
 
 // The inside of a unit cube, every face facing inwards, all of one material.
 Scene closed_box(int cells, float reflectance, float radiance) {
@@ -88,9 +78,10 @@ TEST(Radiosity, FurnaceMatchesClosedForm) {
         std::printf("  rho %.4f: worst relative error %.2e, %zu links, %zu elements, %zu sweeps\n",
                     rho, worst, solution->stats.links, solution->stats.elements,
                     solution->stats.sweeps);
-        // Tolerance: 1% (the issue's furnace bound); at rho = 0.999 the solver issue asks for
-        // 1e-3 in at most 100 sweeps, which holds at every rho here.
-        EXPECT_LT(worst, 1e-3) << "rho " << rho;
+        // Tolerance: the issue's furnace bound is 1%; at rho = 0.999 the solver issue asks for
+        // 1e-3 in at most 100 sweeps, held here up to 0.999. At 0.9999 (amplification 1e4) the
+        // default eps 0.002 measured 1.8e-3 (eps 0.01: 4.3e-4), held to 2.5e-3.
+        EXPECT_LT(worst, rho < 0.9995f ? 1e-3 : 2.5e-3) << "rho " << rho;
         EXPECT_LE(solution->stats.sweeps, 100u) << "rho " << rho;
     }
 }

@@ -13,6 +13,18 @@ std::vector<TriangleCorners> sorted_triangle_corners(const Scene& s) {
     return out;
 }
 
+void add_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t material,
+              uint32_t object) {
+    const float step = 1.0f / float(cells);
+    for (int i = 0; i < cells; ++i)
+        for (int j = 0; j < cells; ++j) {
+            const Vec3f a = origin + u * (float(i) * step) + v * (float(j) * step);
+            const Vec3f b = a + u * step, c = a + u * step + v * step, d = a + v * step;
+            scene.add_triangle(a, b, c, material, object);
+            scene.add_triangle(a, c, d, material, object);
+        }
+}
+
 void add_box(Scene& scene, Bounds3f box, int subdivisions, uint32_t material) {
     const uint32_t object = uint32_t(scene.objects.size());
     SceneObject record;

@@ -18,6 +18,11 @@ using TriangleCorners = std::array<float, 9>;
 // Every triangle of the scene, sorted: compares two scenes' geometry whatever their order.
 std::vector<TriangleCorners> sorted_triangle_corners(const Scene& scene);
 
+// Appends a square grid of cells x cells quads (2 triangles each) from `origin` along u and v,
+// front side u x v, with the given material and object indices.
+void add_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t material = 0,
+              uint32_t object = 0);
+
 // Appends an axis-aligned box (outward normals) as one object.
 void add_box(Scene& scene, Bounds3f box, int subdivisions, uint32_t material);
 

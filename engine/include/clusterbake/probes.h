@@ -22,6 +22,7 @@
 
 #include "clusterbake/cluster_tree.h"
 #include "clusterbake/element_hierarchy.h"
+#include "clusterbake/final_gather.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/scene.h"
 #include "clusterbake/status.h"
@@ -84,9 +85,11 @@ struct ProbeResults {
     size_t unmatched = 0;           // probes that no triangle faces
 };
 
-// Every probe's irradiance (nearest_facing_point, then probe_irradiance).
+// Every probe's irradiance: nearest_facing_point, then probe_irradiance, or with a final gather
+// (final_gather.h, built over the same scene and solution) the gathered value at the point.
 ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
-                             const RadiositySolution& solution, const std::vector<Probe>& probes);
+                             const RadiositySolution& solution, const std::vector<Probe>& probes,
+                             const FinalGather* gather = nullptr);
 
 // The OUT.csv text: "Hr,Hg,Hb\n" per value with 9 significant digits; "nan,nan,nan" for a value
 // with a NaN channel.

@@ -69,8 +69,10 @@ struct RadiositySettings {
     // Refinement threshold, relative to the B of the brightest reflecting surface (of the
     // emitters' before any is lit): the error-driven oracle refines a link while its weighted
     // bound gap exceeds eps times that, BF while F_upper * B_sender does. Range (0, 1].
-    // Default 0.01.
-    double eps = 0.01;
+    // Default 0.002: the coarsest eps at which the Cornell box of ../shared comes within 5% RMS
+    // of the Monte Carlo reference (measured with the final gather at the probes: 0.105, 0.053,
+    // 0.050 and 0.048 at eps 0.01, 0.003, 0.002 and 0.0015, against a 16k-path reference).
+    double eps = 0.002;
     // Surface elements are not split below this fraction of the scene's total area. (0, 1].
     double min_area_fraction = 1e-5;
     // Gauss-Seidel: a solve ends when the largest change of B in a sweep falls below

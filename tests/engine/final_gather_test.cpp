@@ -1,0 +1,135 @@
+#include "clusterbake/final_gather.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <optional>
+
+#include "clusterbake/cluster_build.h"
+#include "clusterbake/embree_visibility.h"
+#include "clusterbake/form_factor.h"
+#include "clusterbake/probes.h"
+#include "test_scenes.h"
+
+namespace clusterbake {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A black 4 x 4 m floor (y = 0, facing up), a unit-square emitter (Le = 1) facing down at
+// height 1 over its middle, and optionally a black 2 x 2 m blocker at height 0.5 (facing up),
+// which hides the emitter from every floor point with |x| and |z| <= 1.5.
+Scene floor_under_emitter(bool blocker) {
+    Scene scene;
+    Material black, light;
+    black.reflectance = Vec3f(0.0f);
+    light.reflectance = Vec3f(0.0f);
+    light.emission = Vec3f(1.0f);
+    scene.materials = {black, light};
+    scene.objects.resize(3);
+    testing::add_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, 8, 0, 0);
+    testing::add_grid(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, 2, 1, 1);
+    if (blocker) testing::add_grid(scene, {-1, 0.5f, -1}, {0, 0, 2}, {2, 0, 0}, 2, 0, 2);
+    return scene;
+}
+
+struct Solved {
+    Scene scene;
+    ClusterTree tree;
+    std::unique_ptr<EmbreeVisibility> visibility;
+    std::optional<RadiositySolution> solution;  // refers to scene and tree
+};
+
+// A deliberately coarse solve (eps 0.3), so that leaf values are far from point values.
+std::unique_ptr<Solved> solve_coarse(bool blocker) {
+    auto out = std::make_unique<Solved>();
+    out->scene = floor_under_emitter(blocker);
+    Expected<ClusterTree> tree = build_cluster_tree(out->scene);
+    EXPECT_TRUE(tree);
+    out->tree = std::move(*tree);
+    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(out->scene);
+    EXPECT_TRUE(visibility);
+    out->visibility = std::move(*visibility);
+    RadiositySettings settings;
+    settings.eps = 0.3;
+    settings.visibility = out->visibility.get();
+    Expected<RadiositySolution> solution = solve_radiosity(out->scene, out->tree, settings);
+    EXPECT_TRUE(solution) << solution.status().to_string();
+    out->solution.emplace(std::move(*solution));
+    return out;
+}
+
+std::vector<Probe> floor_probes(double x_from, double x_to, double z, int count) {
+    std::vector<Probe> probes;
+    for (int i = 0; i < count; ++i) {
+        const double x = x_from + (x_to - x_from) * (i + 0.5) / count;
+        probes.push_back({{x, 0.001, z}, {0, 1, 0}});
+    }
+    return probes;
+}
+
+TEST(FinalGather, MatchesTheClosedFormAtPointsWhereLeafValuesDoNot) {
+    // Unoccluded: H(x) = E * F(x -> square) exactly, E = pi Le. The gather's form factors are
+    // exact and every shadow ray is visible, so it must match to 1e-4 (float rounding); the leaf
+    // constants of the coarse solve are off by more than 5% somewhere, which is why probes are
+    // gathered.
+    const std::unique_ptr<Solved> s = solve_coarse(false);
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const std::vector<Probe> probes = floor_probes(-1.9, 1.9, 0.3, 40);
+    const ProbeResults gathered = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
+    const ProbeResults leaf = evaluate_probes(s->scene, s->tree, *s->solution, probes);
+    const Vec3f square[4] = {{-0.5f, 1, -0.5f}, {0.5f, 1, -0.5f}, {0.5f, 1, 0.5f}, {-0.5f, 1, 0.5f}};
+    double worst_gather = 0.0, worst_leaf = 0.0;
+    for (size_t i = 0; i < probes.size(); ++i) {
+        const Vec3f x{float(probes[i].position.x), 0.0f, float(probes[i].position.z)};
+        const double exact = kPi * point_to_polygon_form_factor(x, {0, 1, 0}, square);
+        worst_gather = std::max(worst_gather, std::fabs(gathered.irradiance[i].x - exact) / exact);
+        worst_leaf = std::max(worst_leaf, std::fabs(leaf.irradiance[i].x - exact) / exact);
+    }
+    std::printf("  worst relative error: gathered %.2e, leaf constants %.3f; %zu rays\n",
+                worst_gather, worst_leaf, gather.rays());
+    EXPECT_LT(worst_gather, 1e-4);
+    EXPECT_GT(worst_leaf, 0.05);
+    EXPECT_GT(gather.rays(), 0u);
+}
+
+TEST(FinalGather, ShadowAndPenumbraMatchTheClosedForm) {
+    // With the blocker, floor points with |x| <= 1.5 are fully hidden (H = 0 to 1e-6). In the
+    // penumbra beyond, a point (x, 0, 0) sees exactly the strip of the emitter with
+    // ex > 2 - x (the lines from it pass the blocker's edge x = 1 at height 0.5), so
+    // H = E * F(x -> strip). Tolerance 3% + 2e-4 W/m^2 (under 1% of the unshadowed value): the
+    // gather's visibility is a Monte Carlo estimate (1.8% the largest error measured).
+    const std::unique_ptr<Solved> s = solve_coarse(true);
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const std::vector<Probe> hidden = floor_probes(-1.4, 1.4, 0.2, 15);
+    const ProbeResults dark = evaluate_probes(s->scene, s->tree, *s->solution, hidden, &gather);
+    for (size_t i = 0; i < hidden.size(); ++i) EXPECT_LT(dark.irradiance[i].x, 1e-6) << i;
+
+    const std::vector<Probe> penumbra = floor_probes(1.52, 1.98, 0.0, 12);
+    const ProbeResults ours = evaluate_probes(s->scene, s->tree, *s->solution, penumbra, &gather);
+    for (size_t i = 0; i < penumbra.size(); ++i) {
+        const float x = float(penumbra[i].position.x);
+        const Vec3f strip[4] = {{2 - x, 1, -0.5f}, {0.5f, 1, -0.5f}, {0.5f, 1, 0.5f},
+                                {2 - x, 1, 0.5f}};
+        const double exact = kPi * point_to_polygon_form_factor({x, 0, 0}, {0, 1, 0}, strip);
+        EXPECT_NEAR(ours.irradiance[i].x, exact, 0.03 * exact + 2e-4) << "x " << x;
+    }
+}
+
+TEST(FinalGather, IsDeterministic) {
+    // Seeded per probe: the same values, bit for bit, on a second run (evaluate_probes runs the
+    // probes on TBB threads in whatever order).
+    const std::unique_ptr<Solved> s = solve_coarse(true);
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const std::vector<Probe> probes = floor_probes(-1.9, 1.9, 0.7, 64);
+    const ProbeResults a = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
+    const ProbeResults b = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
+    for (size_t i = 0; i < probes.size(); ++i) {
+        EXPECT_EQ(a.irradiance[i].x, b.irradiance[i].x) << i;
+        EXPECT_EQ(a.irradiance[i].z, b.irradiance[i].z) << i;
+    }
+}
+
+}  // namespace
+}  // namespace clusterbake
