@@ -45,8 +45,9 @@ constexpr std::string_view kUsageHead =
     "                    (default 0.1,0.03,0.01), with each oracle (error, bf)\n"
     "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
     "                    side the bake outputs (default 200)\n"
-    "  --reference-spp   paths per probe of the reference, at least 2 (default 1024); its\n"
-    "                    own curve traces 16, 64 and 256 paths (those below this)\n"
+    "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
+    "                    own curve traces 16, 64, 256, 1024 and 4096 paths (those at most a\n"
+    "                    quarter of this)\n"
     "  --seed            random seed of the probes and the reference (default 1)\n";
 constexpr std::string_view kUsageTail =
     "  --quiet           no progress, warnings or summary on stderr\n";
@@ -62,7 +63,9 @@ struct Options {
     std::string out_dir;
     std::vector<double> eps_list{0.1, 0.03, 0.01};
     int probes = 200;
-    int reference_spp = 1024;
+    // 1024 left 7% RMS noise on the Cornell box of ../shared (heavy-tailed: paths that find
+    // the lamp's bright gap), which swamps a 5% solver error; 4096 halves it.
+    int reference_spp = 4096;
     uint64_t seed = 1;
     SceneOptions scene_options;
     bool quiet = false;
@@ -425,8 +428,8 @@ int run_report(Args& args, int argc, char** argv) {
     Expected<PathTracer> tracer = PathTracer::create(scene, light->sky);
     if (!tracer) return failed(tracer.status());
     std::vector<Row> reference_rows;
-    for (int spp : {16, 64, 256}) {
-        if (spp >= o.reference_spp) continue;
+    for (int spp : {16, 64, 256, 1024, 4096}) {
+        if (4 * spp > o.reference_spp) continue;  // too close to the reference to judge
         ReferenceSettings settings;
         settings.samples_per_probe = spp;
         settings.seed = o.seed + 1;
