@@ -77,7 +77,7 @@ public:
             ++stats_.refine_rounds;
             if (progress_) progress_->report("refine", double(round) / settings_.max_refine_rounds);
             scale_ = refinement_scale();
-            size_t refined = round == 0 ? refine_link(root, root) : refine_all();
+            size_t refined = round == 0 ? initial_links(root) : refine_all();
             if (round > 0 && !out_of_time()) refined += refine_direct_light();
             if (cancelled_) return Status(StatusCode::kCancelled, "radiosity refinement cancelled");
             if (settings_.visibility) {
@@ -409,6 +409,21 @@ private:
         return keep_or_split(r, both_surfaces ? surface_link(r, s) : cluster_link(r, s));
     }
 
+    // The first links: the root's self-link, or (InitialLinking::kQuadratic) every pair of input
+    // triangles, each then refined as the oracle asks.
+    size_t initial_links(uint32_t root) {
+        if (settings_.initial_linking == RadiositySettings::InitialLinking::kRootSelfLink)
+            return refine_link(root, root);
+        size_t split = 0;
+        const uint32_t n = uint32_t(scene_.triangle_count());
+        for (uint32_t a = 0; a < n && !cancelled_; ++a)
+            for (uint32_t b = 0; b < n; ++b)
+                if (a != b)
+                    split += refine_link(elements_.element_of_triangle(a),
+                                         elements_.element_of_triangle(b));
+        return split;
+    }
+
     // Keeps the link, or splits it if the oracle asks and a side can split.
     size_t keep_or_split(uint32_t r, const Link& link) {
         const uint32_t s = link.sender;
@@ -507,9 +522,12 @@ private:
         }
         Vec3f sum{};
         const ClusterNode& node = tree_.nodes[s];
+        const bool isotropic =
+            settings_.cluster_transfer == RadiositySettings::ClusterTransfer::kIsotropic;
         for (uint32_t p = node.first_triangle; p < node.first_triangle + node.triangle_count; ++p) {
             const uint32_t t = tree_.triangle_order[p];
-            const float c = dot(scene_.normal[t], d);
+            // Isotropic: the mean of max(0, cos) over all directions, 1/4.
+            const float c = isotropic ? 0.25f : dot(scene_.normal[t], d);
             if (c > 0.0f)
                 sum += b[elements_.element_of_triangle(t)] * (scene_.area[t] * c / float(kPi));
         }
@@ -536,13 +554,20 @@ private:
         pending_.clear();
         if (pass == Pass::kSolve) change_.assign(elements_.size(), Vec3f{});
         sweep_change_ = 0.0;
+        if (pass == Pass::kSolve &&
+            settings_.iteration == RadiositySettings::Iteration::kJacobi) {
+            previous_ = radiosity_;  // every gather of this sweep reads the last sweep's B
+            sweep_node(previous_, pass, 0, Vec3f{}, true);
+            return sweep_change_;
+        }
         sweep_node(pass == Pass::kSolve ? radiosity_ : unit_, pass, 0, Vec3f{}, true);
         return sweep_change_;
     }
 
     // Gathers at e, pushes the irradiance down, and pulls B up, updating in place (Gauss-
     // Seidel). `b` is the radiosity senders are read from (radiosity_ itself, or unit_).
-    // from_above is the irradiance gathered by e's surface ancestors; take_pending says whether
+    // from_above is the irradiance gathered by e's surface ancestors (with isotropic clusters,
+    // also by its clusters); take_pending says whether
     // the cluster light in pending_ is still to be weighed here (only at the first surface below
     // a cluster: its sub-elements receive it through from_above).
     void sweep_node(const std::vector<Vec3f>& b, Pass pass, uint32_t e, Vec3f from_above,
@@ -551,14 +576,23 @@ private:
             // First traversal: each link's sender intensity toward this cluster, once.
             const size_t mark = pending_.size();
             const Vec3f centre = elements_.centroid(e);
+            const bool isotropic =
+                settings_.cluster_transfer == RadiositySettings::ClusterTransfer::kIsotropic;
+            Vec3f at_centre = from_above;  // isotropic: one irradiance for all below
             for (const Link& l : links_[e]) {
                 if (l.coefficient == 0.0f) continue;
                 const Vec3f source = elements_.centroid(l.sender);
-                pending_.push_back(
-                    {intensity(b, l.sender, direction(source, centre)) * l.coefficient, source});
+                const Vec3f i = intensity(b, l.sender, direction(source, centre)) * l.coefficient;
+                if (isotropic) {
+                    const Vec3f d = source - centre;
+                    const float d2 = dot(d, d);
+                    if (d2 > 0.0f) at_centre += i * (0.25f / d2);
+                } else {
+                    pending_.push_back({i, source});
+                }
             }
-            sweep_node(b, pass, elements_.child(e, 0), Vec3f{}, true);
-            sweep_node(b, pass, elements_.child(e, 1), Vec3f{}, true);
+            sweep_node(b, pass, elements_.child(e, 0), at_centre, true);
+            sweep_node(b, pass, elements_.child(e, 1), at_centre, true);
             pending_.resize(mark);
             if (pass == Pass::kSolve) pull(e);
             return;
@@ -673,7 +707,7 @@ private:
             largest = std::max(largest, largest_radiosity());
             stats_.final_change = change / largest;
             if (stats_.final_change < settings_.tolerance) break;
-            ambient_correction();
+            if (settings_.ambient_correction) ambient_correction();
         }
         return Status::ok();
     }
@@ -776,6 +810,7 @@ private:
     std::vector<float> coverage_;           // leaves: the last coverage pass
     std::vector<float> row_sum_;            // leaves: coverage after normalisation, <= 1
     std::vector<Vec3f> unit_;               // B = 1 everywhere, during a coverage pass
+    std::vector<Vec3f> previous_;           // Jacobi: the B a sweep reads
     std::vector<Vec3f> change_;             // leaves: the change of B in the last sweep
     std::vector<std::vector<Link>> links_;  // by receiver element
     std::vector<PendingLight> pending_;
@@ -834,6 +869,12 @@ Expected<RadiositySolution> solve_radiosity(const Scene& scene, const ClusterTre
         return Status(StatusCode::kInvalidInput,
                       "the scene emits no light: give a material an emissive factor, or pass "
                       "emission overrides or a sky");
+    if (settings.initial_linking == RadiositySettings::InitialLinking::kQuadratic &&
+        scene.triangle_count() > RadiositySettings::kMaxQuadraticTriangles)
+        return Status(StatusCode::kInvalidInput,
+                      "quadratic initial linking is for scenes of at most " +
+                          std::to_string(RadiositySettings::kMaxQuadraticTriangles) +
+                          " triangles; this one has " + std::to_string(scene.triangle_count()));
     return Solver(scene, tree, settings, progress).run();
 }
 

@@ -42,7 +42,8 @@ constexpr std::string_view kUsageHead =
     "  --out             the directory for error_vs_time.csv, error_vs_time.png and report.md\n"
     "                    (created if missing; those three files are replaced)\n"
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
-    "                    (default 0.1,0.03,0.01), with each oracle (error, bf)\n"
+    "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
+    "                    bf, isotropic, jacobi, quadratic (report.md says what each is)\n"
     "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
     "                    side the bake outputs (default 200)\n"
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
@@ -136,17 +137,37 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 }
 
 
+// A method line: the solver settings it changes from the product's defaults.
 struct Method {
     const char* name;
-    RadiositySettings::Oracle oracle;
-};
-constexpr Method kMethods[] = {{"error", RadiositySettings::Oracle::kError},
-                               {"bf", RadiositySettings::Oracle::kBf}};
+    const char* what;  // for report.md
+    RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
+    RadiositySettings::ClusterTransfer transfer = RadiositySettings::ClusterTransfer::kDirectional;
+    RadiositySettings::Iteration iteration = RadiositySettings::Iteration::kGaussSeidel;
+    RadiositySettings::InitialLinking linking = RadiositySettings::InitialLinking::kRootSelfLink;
 
-// The modes the solver issue asks to compare that the solver does not have: listed in
-// report.md rather than faked with another mode's numbers.
-constexpr const char* kNotMeasured[] = {"isotropic clusters", "Jacobi iteration",
-                                        "quadratic initial linking"};
+    void apply(RadiositySettings& s) const {
+        s.oracle = oracle;
+        s.cluster_transfer = transfer;
+        s.iteration = iteration;
+        s.initial_linking = linking;
+    }
+};
+const Method kMethods[] = {
+    {"error", "the product: error-driven oracle, directional clusters, Gauss-Seidel, one root "
+              "self-link"},
+    {"bf", "BF refinement instead of the error-driven oracle", RadiositySettings::Oracle::kBf},
+    {"isotropic", "isotropic clusters (one average intensity and irradiance per cluster, "
+                  "Smits et al. 1994) instead of directional transfer",
+     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kIsotropic},
+    {"jacobi", "Jacobi iteration (each sweep reads the last sweep's B) instead of Gauss-Seidel",
+     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
+     RadiositySettings::Iteration::kJacobi},
+    {"quadratic", "a link between every pair of input triangles to start, instead of the root's "
+                  "self-link (scenes of at most 4096 triangles)",
+     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
+     RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kQuadratic},
+};
 
 // One row of the CSV; links and elements are -1 (written empty) for the reference rows.
 struct Row {
@@ -154,7 +175,7 @@ struct Row {
     double eps = -1.0;  // < 0: written empty
     double seconds = 0.0;
     double rms = 0.0, max = 0.0;
-    long long links = -1, elements = -1;
+    long long links = -1, elements = -1, sweeps = -1;
     unsigned long long rays = 0;
     double peak_mb = 0.0;
     std::vector<Vec3f> values;  // H per probe, for the statistics
@@ -171,7 +192,7 @@ struct Bake {
 // the probes not. The probes need a bake's output sides: when `probes` is empty, place(sides)
 // fills it first.
 Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
-                    RadiositySettings::Oracle oracle, std::vector<Probe>& probes,
+                    const Method& method, std::vector<Probe>& probes,
                     const std::function<std::vector<Probe>(const std::vector<uint32_t>&)>& place,
                     Progress& progress) {
     const Scene& scene = two_sided.scene;
@@ -182,7 +203,7 @@ Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
     if (!visibility) return visibility.status();
     RadiositySettings settings;
     settings.eps = eps;
-    settings.oracle = oracle;
+    method.apply(settings);
     settings.visibility = visibility->get();
     settings.sky = &sky;
     Expected<RadiositySolution> solution = solve_radiosity(scene, *tree, settings, &progress);
@@ -251,13 +272,15 @@ std::string number(double x) {
 }
 
 std::string csv_text(const std::vector<Row>& rows) {
-    std::string out = "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb\n";
+    std::string out =
+        "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps\n";
     for (const Row& r : rows) {
         out += r.method + "," + (r.eps < 0 ? "" : number(r.eps)) + "," + number(r.seconds) + "," +
                number(r.rms) + "," + number(r.max) + "," +
                (r.links < 0 ? "" : std::to_string(r.links)) + "," +
                (r.elements < 0 ? "" : std::to_string(r.elements)) + "," + std::to_string(r.rays) +
-               "," + number(r.peak_mb) + "\n";
+               "," + number(r.peak_mb) + "," + (r.sweeps < 0 ? "" : std::to_string(r.sweeps)) +
+               "\n";
     }
     return out;
 }
@@ -297,24 +320,28 @@ std::string command_line(int argc, char** argv) {
     return out;
 }
 
-std::string markdown(const Options& o, const std::vector<Row>& rows, size_t probes_used,
+std::string markdown(const Options& o, const std::vector<Row>& rows,
+                     const std::vector<std::string>& skipped, size_t probes_used,
                      size_t excluded, double reference_noise, const std::string& command) {
     std::ostringstream md;
     md << "# Error against time: " << o.scene << "\n\n";
     md << "![relative RMS error against seconds, log-log](error_vs_time.png)\n\n";
     md << "| method | eps | seconds | rms_rel_error | max_rel_error | links | elements | rays | "
-          "peak_mb |\n";
-    md << "|---|---|---|---|---|---|---|---|---|\n";
+          "peak_mb | sweeps |\n";
+    md << "|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Row& r : rows)
         md << "| " << r.method << " | " << (r.eps < 0 ? "" : number(r.eps)) << " | "
            << number(r.seconds) << " | " << number(r.rms) << " | " << number(r.max) << " | "
            << (r.links < 0 ? "" : std::to_string(r.links)) << " | "
            << (r.elements < 0 ? "" : std::to_string(r.elements)) << " | " << r.rays << " | "
-           << number(r.peak_mb) << " |\n";
+           << number(r.peak_mb) << " | " << (r.sweeps < 0 ? "" : std::to_string(r.sweeps))
+           << " |\n";
     md << "\n";
-    md << "- Methods: `error` (the error-driven oracle) and `bf` (BF refinement), each at eps ";
+    md << "- Methods, each at eps ";
     for (size_t i = 0; i < o.eps_list.size(); ++i) md << (i ? ", " : "") << number(o.eps_list[i]);
-    md << "; `reference_spp_N`: the path tracer at N paths per probe (another seed) against "
+    md << ":\n";
+    for (const Method& m : kMethods) md << "  - `" << m.name << "`: " << m.what << "\n";
+    md << "  - `reference_spp_N`: the path tracer at N paths per probe (another seed) against "
           "the full reference.\n";
     md << "- Probes: " << o.probes << " uniform by area (seed " << o.seed << "), " << excluded
        << " excluded by the reference (touching another surface), " << probes_used
@@ -325,9 +352,10 @@ std::string markdown(const Options& o, const std::vector<Row>& rows, size_t prob
           "the probes (final_gather.h); rays: shadow_rays + direct_rays + the gather's (bakes), "
           "all traced rays (reference); "
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
-    md << "\n## Not measured\n\n";
-    for (const char* mode : kNotMeasured)
-        md << "- " << mode << ": not measured: the solver has no such mode yet\n";
+    if (!skipped.empty()) {
+        md << "\n## Not measured\n\n";
+        for (const std::string& line : skipped) md << "- " << line << "\n";
+    }
     md << "\n";
     md << "## Machine\n\n";
     md << "- nproc: " << std::thread::hardware_concurrency() << "\n";
@@ -406,10 +434,19 @@ int run_report(Args& args, int argc, char** argv) {
     const auto place = [&](const std::vector<uint32_t>& sides) {
         return place_probes(scene, sides, o.probes, o.seed);
     };
-    for (const Method& method : kMethods)
+    std::vector<std::string> skipped;
+    for (const Method& method : kMethods) {
+        if (method.linking == RadiositySettings::InitialLinking::kQuadratic &&
+            two_sided.scene.triangle_count() > RadiositySettings::kMaxQuadraticTriangles) {
+            skipped.push_back(std::string("`") + method.name + "`: the scene has " +
+                              std::to_string(two_sided.scene.triangle_count()) +
+                              " triangles (double-sided ones twice), more than " +
+                              std::to_string(RadiositySettings::kMaxQuadraticTriangles));
+            continue;
+        }
         for (double eps : o.eps_list) {
             Expected<Bake> b =
-                bake(two_sided, light->sky, eps, method.oracle, probes, place, bar.progress());
+                bake(two_sided, light->sky, eps, method, probes, place, bar.progress());
             if (!b) return failed(b.status());
             if (bar.progress().cancelled()) return interrupted();
             Row row;
@@ -420,9 +457,11 @@ int run_report(Args& args, int argc, char** argv) {
             row.elements = (long long)b->stats.elements;
             row.rays = b->stats.shadow_rays + b->stats.direct_rays + b->gather_rays;
             row.peak_mb = peak_rss_mb();
+            row.sweeps = (long long)b->stats.sweeps;
             row.values = std::move(b->probe_values);
             rows.push_back(std::move(row));
         }
+    }
 
     // ---- the reference, and its own curve at fewer paths (another seed, the same probes)
     Expected<PathTracer> tracer = PathTracer::create(scene, light->sky);
@@ -493,13 +532,15 @@ int run_report(Args& args, int argc, char** argv) {
     written.push_back(csv_path);
 
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
-    constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}};
+    constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
+                                {255, 127, 14}};
+    static_assert(std::size(kColors) >= std::size(kMethods), "a colour per method");
     std::vector<PlotSeries> series;
     for (const Method& method : kMethods) {
-        PlotSeries s{method.name, {}, kColors[series.size() % std::size(kColors)]};
+        PlotSeries s{method.name, {}, kColors[series.size()]};
         for (const Row& r : rows)
             if (r.method == method.name) s.points.push_back({r.seconds, r.rms});
-        series.push_back(std::move(s));
+        if (!s.points.empty()) series.push_back(std::move(s));  // a skipped method has none
     }
     if (!reference_rows.empty()) {
         PlotSeries s{"reference", {}, {90, 90, 90}};
@@ -514,7 +555,7 @@ int run_report(Args& args, int argc, char** argv) {
     if (Status s = write_png(*plot, png_path); !s) return failed(s);
     written.push_back(png_path);
 
-    const std::string md = markdown(o, rows, probes_used, reference->stats.excluded, noise,
+    const std::string md = markdown(o, rows, skipped, probes_used, reference->stats.excluded, noise,
                                     command_line(argc, argv));
     if (Status s = write_text(md_path, md); !s) return failed(s);
     written.push_back(md_path);

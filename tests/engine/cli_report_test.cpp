@@ -101,10 +101,12 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     EXPECT_EQ(r.out, "");
 
-    // The CSV: the header, 2 methods x 2 eps, then the reference curve below 64 spp (16 only).
+    // The CSV: the header, 5 methods x 2 eps, then the reference curve at no more than a
+    // quarter of 64 spp (16 only).
     const std::vector<std::string> lines = split(read_text(out / "error_vs_time.csv"), '\n');
     ASSERT_GE(lines.size(), 2u);
-    EXPECT_EQ(lines[0], "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb");
+    EXPECT_EQ(lines[0],
+              "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps");
     std::map<std::string, int> per_method;
     size_t rows = 0;
     for (size_t i = 1; i < lines.size(); ++i) {
@@ -112,7 +114,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
         SCOPED_TRACE(lines[i]);
         ++rows;
         const std::vector<std::string> f = split(lines[i], ',');
-        ASSERT_EQ(f.size(), 9u);
+        ASSERT_EQ(f.size(), 10u);
         ++per_method[f[0]];
         const bool reference = f[0].rfind("reference_spp_", 0) == 0;
         for (size_t c : {2u, 3u, 4u, 7u, 8u}) EXPECT_TRUE(finite_number(f[c])) << "column " << c;
@@ -121,9 +123,10 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
             EXPECT_EQ(f[1], "");
             EXPECT_EQ(f[5], "");
             EXPECT_EQ(f[6], "");
+            EXPECT_EQ(f[9], "");
         } else {
             EXPECT_TRUE(f[1] == "0.3" || f[1] == "0.1") << f[1];
-            for (size_t c : {5u, 6u}) {
+            for (size_t c : {5u, 6u, 9u}) {
                 EXPECT_TRUE(finite_number(f[c])) << "column " << c;
                 EXPECT_GT(std::strtod(f[c].c_str(), nullptr), 0.0);
             }
@@ -131,9 +134,9 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
             EXPECT_LT(std::strtod(f[3].c_str(), nullptr), 1.0);
         }
     }
-    EXPECT_EQ(rows, 5u);
-    EXPECT_EQ(per_method["error"], 2);
-    EXPECT_EQ(per_method["bf"], 2);
+    EXPECT_EQ(rows, 11u);
+    for (const char* method : {"error", "bf", "isotropic", "jacobi", "quadratic"})
+        EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 
     // The plot decodes, at the default size.
@@ -150,11 +153,12 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     stbi_image_free(pixels);
 
     const std::string md = read_text(out / "report.md");
-    for (const char* part : {"| error |", "| bf |", "reference_spp_16", "error_vs_time.png",
-                             "isotropic clusters", "Jacobi", "quadratic initial linking",
-                             "not measured: the solver has no such mode yet", "nproc",
-                             "--eps-list 0.3,0.1"})
+    for (const char* part : {"| error |", "| bf |", "| isotropic |", "| jacobi |",
+                             "| quadratic |", "reference_spp_16", "error_vs_time.png",
+                             "isotropic clusters", "Jacobi iteration", "every pair of input",
+                             "nproc", "--eps-list 0.3,0.1"})
         EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
+    EXPECT_FALSE(contains(md, "Not measured")) << md;  // every method ran on this small scene
 }
 
 }  // namespace

@@ -366,5 +366,121 @@ TEST(Radiosity, NoLightIsRefusedBeforeAnyWork) {
     EXPECT_NE(solution.status().message().find("emit"), std::string::npos);
 }
 
+// ---- the methods the error report compares (RadiositySettings::cluster_transfer, iteration,
+// initial_linking)
+
+// A unit-square emitter (Le = 1, facing down) 100 m above a grey unit-square floor: far enough
+// that the root's self-link is kept as one cluster-to-cluster link at eps 1.
+Scene far_emitter_over_floor() {
+    Scene scene;
+    Material grey, light;
+    grey.reflectance = Vec3f(0.5f);
+    light.reflectance = Vec3f(0.0f);
+    light.emission = Vec3f(1.0f);
+    scene.materials = {grey, light};
+    scene.objects.resize(2);
+    add_grid(scene, {-0.5f, 0, -0.5f}, {0, 0, 1}, {1, 0, 0}, 1, 0, 0);    // floor, faces +y
+    add_grid(scene, {-0.5f, 100, -0.5f}, {1, 0, 0}, {0, 0, 1}, 1, 1, 1);  // emitter, faces -y
+    return scene;
+}
+
+TEST(RadiosityMethods, IsotropicClustersSendAndReceiveTheMeanCosine) {
+    // Straight down, the directional cluster sends B A / pi and each floor triangle takes it
+    // with its cosine 1: H = E A / (pi d^2) = 1e-4 (E = pi). The isotropic cluster sends a
+    // quarter of that in every direction, and its receiving cluster hands on a quarter again:
+    // 1/16. Tolerance 1% (the emitter's and the floor's extent against 100 m).
+    const Scene scene = far_emitter_over_floor();
+    double h[2] = {0, 0};
+    for (int mode = 0; mode < 2; ++mode) {
+        ClusterTree tree;
+        RadiositySettings settings;
+        settings.eps = 1.0;
+        settings.max_refine_rounds = 1;
+        settings.cluster_transfer = mode == 0 ? RadiositySettings::ClusterTransfer::kDirectional
+                                              : RadiositySettings::ClusterTransfer::kIsotropic;
+        Expected<RadiositySolution> solution = solve(scene, tree, settings);
+        ASSERT_TRUE(solution) << solution.status().to_string();
+        h[mode] = solution->triangle_irradiance(0).x;
+    }
+    EXPECT_NEAR(h[0], 1e-4, 1e-6);
+    EXPECT_NEAR(h[1] / h[0], 1.0 / 16.0, 1.0 / 1600.0);
+}
+
+TEST(RadiosityMethods, JacobiAndGaussSeidelReachTheSameAnswer) {
+    // A lamp in a closed grey box (rho 0.9), solved to a stopping tolerance of 1e-6 with each
+    // iteration, with and without the ambient term: all four end at the same B (tolerance
+    // 0.2%). Without the ambient term Jacobi, reading only the previous sweep, needs more sweeps
+    // than Gauss-Seidel (classically about twice as many); with it, the sweep counts are
+    // printed (the term is exact for Jacobi's error mode in a uniform box, measured: fewer).
+    Scene scene = closed_box(4, 0.9f, 0.0f);
+    Material lamp;
+    lamp.reflectance = Vec3f(0.0f);
+    lamp.emission = Vec3f(2.0f);
+    scene.materials.push_back(lamp);
+    for (size_t t = 0; t < 32; ++t) scene.material[t] = 1;  // the z = 0 face
+    std::vector<Vec3f> b[4];
+    size_t sweeps[4] = {0, 0, 0, 0};
+    for (int mode = 0; mode < 4; ++mode) {
+        ClusterTree tree;
+        RadiositySettings settings;
+        settings.eps = 0.05;
+        settings.tolerance = 1e-6;
+        settings.max_sweeps = 2000;
+        settings.iteration = mode % 2 == 0 ? RadiositySettings::Iteration::kGaussSeidel
+                                           : RadiositySettings::Iteration::kJacobi;
+        settings.ambient_correction = mode >= 2;
+        Expected<RadiositySolution> solution = solve_with_rays(scene, tree, settings);
+        ASSERT_TRUE(solution) << solution.status().to_string();
+        EXPECT_LT(solution->stats.final_change, 1e-6) << "mode " << mode;
+        sweeps[mode] = solution->stats.sweeps;
+        for (uint32_t t = 0; t < scene.triangle_count(); ++t)
+            b[mode].push_back(solution->triangle_radiosity(t));
+    }
+    std::printf("  sweeps: plain Gauss-Seidel %zu, plain Jacobi %zu; with the ambient term "
+                "Gauss-Seidel %zu, Jacobi %zu\n", sweeps[0], sweeps[1], sweeps[2], sweeps[3]);
+    EXPECT_GT(sweeps[1], sweeps[0]);
+    for (int mode = 1; mode < 4; ++mode)
+        for (size_t t = 0; t < b[0].size(); ++t)
+            EXPECT_NEAR(b[mode][t].x, b[0][t].x, 2e-3 * b[0][t].x) << "mode " << mode << " triangle " << t;
+}
+
+TEST(RadiosityMethods, QuadraticInitialLinkingMatchesTheClosedFormToo) {
+    // The square emitter over a black plane, as above, starting from a link between every pair
+    // of input triangles: the same 2% against the exact element averages (with other links:
+    // surface links from the start need less refining than cluster links, measured 9248 against
+    // 23256). Scenes beyond kMaxQuadraticTriangles are refused.
+    const Scene scene = floor_under_emitter(16, false);
+    const Vec3f square[4] = {{-0.5f, 1, -0.5f}, {0.5f, 1, -0.5f}, {0.5f, 1, 0.5f}, {-0.5f, 1, 0.5f}};
+    auto exact = [&](Vec3f x) {
+        return kPi * point_to_polygon_form_factor(x, {0, 1, 0}, square);
+    };
+    size_t links[2] = {0, 0};
+    for (int mode = 0; mode < 2; ++mode) {
+        ClusterTree tree;
+        RadiositySettings settings;
+        settings.eps = 1e-3;
+        settings.initial_linking = mode == 0 ? RadiositySettings::InitialLinking::kRootSelfLink
+                                             : RadiositySettings::InitialLinking::kQuadratic;
+        Expected<RadiositySolution> solution = solve(scene, tree, settings);
+        ASSERT_TRUE(solution) << solution.status().to_string();
+        int found = 0;
+        EXPECT_LT(worst_floor_error(*solution, 1.0f, exact, found), 0.02) << "mode " << mode;
+        EXPECT_GT(found, 0);
+        links[mode] = solution->stats.links;
+    }
+    std::printf("  links: root self-link %zu, quadratic %zu\n", links[0], links[1]);
+    EXPECT_NE(links[1], links[0]);  // the setting took effect
+
+    const Scene big = make_architectural_scene(5000, 1);
+    ASSERT_GT(big.triangle_count(), RadiositySettings::kMaxQuadraticTriangles);
+    Expected<ClusterTree> tree = build_cluster_tree(big);
+    ASSERT_TRUE(tree);
+    RadiositySettings settings;
+    settings.initial_linking = RadiositySettings::InitialLinking::kQuadratic;
+    Expected<RadiositySolution> refused = solve_radiosity(big, *tree, settings);
+    ASSERT_FALSE(refused);
+    EXPECT_EQ(refused.status().code(), StatusCode::kInvalidInput);
+}
+
 }  // namespace
 }  // namespace clusterbake

@@ -66,6 +66,28 @@ struct RadiositySettings {
     // transport; the default), or kBf, BF refinement (Hanrahan et al. 1991), for comparison.
     enum class Oracle { kError, kBf };
     Oracle oracle = Oracle::kError;
+    // The methods the error report (issue "error against run time") compares; the defaults are
+    // the product's. kIsotropic: a cluster sends one average intensity, sum B A / (4 pi), in
+    // every direction, and receives one irradiance at its centre (its surfaces' mean cosine, 1/4,
+    // for every surface below), as Smits et al.'s (1994) isotropic clusters; kDirectional sums
+    // its triangles' cosines toward each receiver and lets each receiving surface weigh the light
+    // by its own (paper 3.2).
+    enum class ClusterTransfer { kDirectional, kIsotropic };
+    ClusterTransfer cluster_transfer = ClusterTransfer::kDirectional;
+    // kGaussSeidel: each sweep reads the radiosities it has already updated; kJacobi: each sweep
+    // reads those of the previous sweep only (its gather, push and pull see no value of its own).
+    enum class Iteration { kGaussSeidel, kJacobi };
+    Iteration iteration = Iteration::kGaussSeidel;
+    // The ambient-term correction after each sweep (radiosity.cpp, ambient_correction), with
+    // either iteration; off only to measure the plain iterations.
+    bool ambient_correction = true;
+    // kRootSelfLink: one self-link on the root cluster (the paper's point: no quadratic phase);
+    // kQuadratic: first a link between every pair of input triangles that face each other
+    // (Hanrahan et al. 1991), refined from there; for scenes of at most
+    // kMaxQuadraticTriangles triangles.
+    enum class InitialLinking { kRootSelfLink, kQuadratic };
+    InitialLinking initial_linking = InitialLinking::kRootSelfLink;
+    static constexpr size_t kMaxQuadraticTriangles = 4096;
     // Refinement threshold, relative to the B of the brightest reflecting surface (of the
     // emitters' before any is lit): the error-driven oracle refines a link while its weighted
     // bound gap exceeds eps times that, BF while F_upper * B_sender does. Range (0, 1].
