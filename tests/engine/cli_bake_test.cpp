@@ -149,7 +149,8 @@ TEST_F(CliBake, BakesTheCornellBoxWithAReport) {
     const fs::path out = path("baked box.glb");
     const fs::path report_file = path("bake report.json");
     const ProcessResult r =
-        run({"bake", scene.string(), "-o", out.string(), "--report", report_file.string()});
+        run({"bake", scene.string(), "-o", out.string(), "--eps", "0.05", "--report",
+             report_file.string()});
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     EXPECT_EQ(r.out, "") << "bake prints nothing on stdout";
     EXPECT_TRUE(contains(r.err, "baked")) << "no summary line:\n" << r.err;
@@ -186,7 +187,7 @@ TEST_F(CliBake, BakesTheCornellBoxWithAReport) {
     EXPECT_GT(report["sweeps"].get<double>(), 0.0);
     EXPECT_GT(report["shadow_rays"].get<double>(), 0.0) << "Embree was not used";
     EXPECT_GT(report["peak_rss_mb"].get<double>(), 1.0);
-    EXPECT_EQ(report["eps"].get<double>(), RadiositySettings{}.eps);  // the default
+    EXPECT_EQ(report["eps"].get<double>(), 0.05);  // the flag's
     EXPECT_EQ(report["output"], "lighting");
 }
 
@@ -364,7 +365,8 @@ TEST_F(CliBakeSharedScene, CornellBoxFloorIsLit) {
     if (!fs::is_regular_file(scene)) GTEST_SKIP() << "shared scene missing: " << scene;
     const fs::path out = path("mcguire box.glb");
     const ProcessResult r =
-        run({"bake", scene.string(), "-o", out.string(), "--emission", "Light=17,12,4"});
+        run({"bake", scene.string(), "-o", out.string(), "--emission", "Light=17,12,4", "--eps",
+             "0.05"});  // a coarse eps: the default's bake is CornellReference's business
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     tinygltf::Model model;
     ASSERT_NO_FATAL_FAILURE(load_glb(out, model));
@@ -408,7 +410,7 @@ TEST_F(CliBake, PreviewWritesPngAndExrAndReportsTheStage) {
     const fs::path exr = path("pre view.exr");
     const fs::path report_file = path("report.json");
     // A coarse eps: this tests the preview's plumbing, not the solve.
-    const ProcessResult r = run({"bake", scene.string(), "-o", out.string(), "--eps", "0.01",
+    const ProcessResult r = run({"bake", scene.string(), "-o", out.string(), "--eps", "0.05",
                                  "--preview", png.string(), "--preview-exr", exr.string(),
                                  "--report", report_file.string(), "--quiet"});
     ASSERT_EQ(r.exit_code, 0) << describe(r);
@@ -426,8 +428,8 @@ TEST_F(CliBake, PreviewWritesPngAndExrAndReportsTheStage) {
 
     // Not asked: the stage is listed as skipped.
     const ProcessResult again =
-        run({"bake", scene.string(), "-o", out.string(), "--report", report_file.string(),
-             "--quiet"});
+        run({"bake", scene.string(), "-o", out.string(), "--eps", "0.05", "--report",
+             report_file.string(), "--quiet"});
     ASSERT_EQ(again.exit_code, 0) << describe(again);
     const json second = load_json(report_file);
     const json* skipped = find_stage(second, "preview");

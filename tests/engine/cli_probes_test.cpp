@@ -78,8 +78,8 @@ TEST_F(CliProbes, CornellBoxProbes) {
     const fs::path report_file = path("report.json");
     write_text(probes, kProbes);
     const ProcessResult r = run({"bake", scene_.string(), "-o", path("out.glb").string(),
-                                 "--probes", probes.string(), "--probes-out", values.string(),
-                                 "--report", report_file.string(), "--quiet"});
+                                 "--eps", "0.05", "--probes", probes.string(), "--probes-out",
+                                 values.string(), "--report", report_file.string(), "--quiet"});
     ASSERT_EQ(r.exit_code, 0) << describe(r);
 
     std::istringstream lines(read_text(values));
@@ -111,7 +111,7 @@ TEST_F(CliProbes, CornellBoxProbes) {
 TEST_F(CliProbes, StageDoesNotRunUnlessAsked) {
     const fs::path report_file = path("report.json");
     const ProcessResult r = run({"bake", scene_.string(), "-o", path("out.glb").string(),
-                                 "--report", report_file.string(), "--quiet"});
+                                 "--eps", "0.05", "--report", report_file.string(), "--quiet"});
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     const json report = json::parse(read_text(report_file), nullptr, false);
     const json* stage = find_stage(report, "probes");

@@ -25,6 +25,10 @@ constexpr const char* kCornell = CLUSTERBAKE_SHARED_SCENES "/cornell_box_mcguire
 
 TEST(CornellReference, SolverMatchesThePathTracer) {
     if (!std::filesystem::exists(kCornell)) GTEST_SKIP() << kCornell << " is absent (no ../shared)";
+#ifdef CLUSTERBAKE_SANITIZED
+    // An accuracy test (183 s under ASan); the sanitizers check the same code on smaller cases.
+    GTEST_SKIP() << "accuracy test, skipped in sanitizer builds";
+#endif
     Expected<ImportResult> imported = import_gltf_file(kCornell);
     ASSERT_TRUE(imported) << imported.status().to_string();
     Scene& scene = imported->scene;

@@ -63,8 +63,10 @@ TEST(Radiosity, FurnaceMatchesClosedForm) {
         const Scene scene = closed_box(2, rho, 1.0f);
         ClusterTree tree;
         RadiositySettings settings;
-        settings.tolerance = 1e-6;
-        settings.max_sweeps = 100;
+        // The default stopping tolerance (the change and the ambient term's estimate of the
+        // light still under way both below 1e-4 of the largest B), and room beyond 100
+        // sweeps, so that the sweep bound below is a real check.
+        settings.max_sweeps = 1000;
         settings.min_area_fraction = 1e-3;  // the closed form needs no fine elements
         Expected<RadiositySolution> solution = solve_with_rays(scene, tree, settings);
         ASSERT_TRUE(solution) << solution.status().to_string();
@@ -79,9 +81,9 @@ TEST(Radiosity, FurnaceMatchesClosedForm) {
                     rho, worst, solution->stats.links, solution->stats.elements,
                     solution->stats.sweeps);
         // Tolerance: the issue's furnace bound is 1%; at rho = 0.999 the solver issue asks for
-        // 1e-3 in at most 100 sweeps, held here up to 0.999. At 0.9999 (amplification 1e4) the
-        // default eps 0.002 measured 1.8e-3 (eps 0.01: 4.3e-4), held to 2.5e-3.
-        EXPECT_LT(worst, rho < 0.9995f ? 1e-3 : 2.5e-3) << "rho " << rho;
+        // 1e-3 in at most 100 sweeps, which holds at every rho here (measured at 0.9999:
+        // 5.6e-4 in 36 sweeps).
+        EXPECT_LT(worst, 1e-3) << "rho " << rho;
         EXPECT_LE(solution->stats.sweeps, 100u) << "rho " << rho;
     }
 }

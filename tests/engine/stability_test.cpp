@@ -3,6 +3,7 @@
 // case also checks that no value is NaN, infinite or negative.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -11,6 +12,7 @@
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/embree_visibility.h"
 #include "clusterbake/radiosity.h"
+#include "clusterbake/two_sided.h"
 
 namespace clusterbake {
 namespace {
@@ -229,6 +231,147 @@ TEST(Stability, ASingleTriangle) {
     EXPECT_EQ(solved->solution_ref().triangle_irradiance(0).x, 0.0f);
     // Tolerance: float rounding of pi * 2.
     EXPECT_NEAR(solved->solution_ref().triangle_radiosity(0).x, 2.0 * kPi, 1e-5);
+}
+
+// The inside of a unit sphere: an octahedron subdivided `levels` times (8 * 4^levels
+// triangles), corners on the sphere, every triangle facing the centre.
+void add_inward_sphere(Scene& scene, int levels, uint32_t material) {
+    std::vector<std::array<Vec3f, 3>> faces;
+    const Vec3f px{1, 0, 0}, nx{-1, 0, 0}, py{0, 1, 0}, ny{0, -1, 0}, pz{0, 0, 1}, nz{0, 0, -1};
+    // Outward (counter-clockwise seen from outside) octants.
+    faces = {{px, py, pz}, {py, nx, pz}, {nx, ny, pz}, {ny, px, pz},
+             {py, px, nz}, {nx, py, nz}, {ny, nx, nz}, {px, ny, nz}};
+    for (int l = 0; l < levels; ++l) {
+        std::vector<std::array<Vec3f, 3>> finer;
+        for (const auto& f : faces) {
+            const Vec3f ab = normalize(f[0] + f[1]), bc = normalize(f[1] + f[2]),
+                        ca = normalize(f[2] + f[0]);
+            finer.push_back({f[0], ab, ca});
+            finer.push_back({ab, f[1], bc});
+            finer.push_back({ca, bc, f[2]});
+            finer.push_back({ab, bc, ca});
+        }
+        faces = std::move(finer);
+    }
+    for (const auto& f : faces) scene.add_triangle(f[0], f[2], f[1], material, 0);  // inward
+}
+
+TEST(Stability, ClosedSphereFurnace) {
+    // Every facet of a closed sphere (512 facets) emits E = pi with reflectance rho: B =
+    // E / (1 - rho) everywhere, within 1% (the furnace bound), in at most 100 sweeps,
+    // for rho up to 0.9999 (an amplification of 1e4). Unlike the box, every pair of facets sees
+    // each other at a different angle, and none is coplanar.
+    for (float rho : {0.9f, 0.99f, 0.999f, 0.9999f}) {
+        Scene scene;
+        scene.objects.resize(1);
+        add_inward_sphere(scene, 3, add_material(scene, rho, Vec3f(1.0f)));
+        scene.objects[0].triangle_count = uint32_t(scene.triangle_count());
+        std::unique_ptr<Solved> solved = solve(scene);
+        ASSERT_TRUE(solved);
+        const RadiositySolution& solution = solved->solution_ref();
+        const double expected = kPi / (1.0 - rho);
+        double worst = 0.0;
+        for (uint32_t t = 0; t < scene.triangle_count(); ++t)
+            worst = std::max(worst, std::fabs(solution.triangle_radiosity(t).x - expected) / expected);
+        std::printf("  sphere rho %.4f: worst relative error %.2e in %zu sweeps, %zu links\n", rho,
+                    worst, solution.stats.sweeps, solution.stats.links);
+        EXPECT_LT(worst, 0.01) << "rho " << rho;
+        EXPECT_LE(solution.stats.sweeps, 100u) << "rho " << rho;
+    }
+}
+
+TEST(Stability, TJunctionsInTheInput) {
+    // A closed room lit by a lamp in the middle of its ceiling; the floor's left half is one quad
+    // and its right half 4 x 4 quads, so 3 of their vertices are T-junctions on the left quad's
+    // edge. By symmetry both halves receive the same power: their mean irradiances agree within
+    // 2%. And in the furnace version (every face emitting, rho 0.9) every triangle, the
+    // T-joined ones too, is within 1% of E / (1 - rho): no light is lost or gained at the
+    // junction.
+    for (bool furnace : {false, true}) {
+        Scene scene;
+        scene.objects.resize(1);
+        const uint32_t wall = add_material(scene, furnace ? 0.9f : 0.5f, Vec3f(furnace ? 1.0f : 0.0f));
+        const uint32_t lamp = furnace ? wall : add_material(scene, 0.0f, Vec3f(1.0f));
+        add_box(scene, {}, Vec3f(1.0f), true, wall, 1);
+        // Replace the box's floor (z = 0 face, its first 2 triangles) by the T-joined floor.
+        Scene cut;
+        cut.materials = scene.materials;
+        cut.objects.resize(1);
+        add_quad(cut, {0, 0, 0}, {0.5f, 0, 0}, {0, 1, 0}, wall);
+        const size_t left = cut.triangle_count();
+        for (int i = 0; i < 4; ++i)
+            for (int j = 0; j < 4; ++j)
+                add_quad(cut, {0.5f + 0.125f * i, 0.25f * j, 0}, {0.125f, 0, 0}, {0, 0.25f, 0}, wall);
+        const size_t right = cut.triangle_count();
+        for (uint32_t t = 2; t < scene.triangle_count(); ++t)
+            cut.add_triangle(scene.p0[t], scene.p1[t], scene.p2[t], wall, 0);
+        // The lamp: a patch in the middle of the ceiling (z = 1), facing down.
+        if (!furnace) add_quad(cut, {0.4f, 0.4f, 0.99f}, {0, 0.2f, 0}, {0.2f, 0, 0}, lamp);
+        cut.objects[0].triangle_count = uint32_t(cut.triangle_count());
+        std::unique_ptr<Solved> solved = solve(cut);
+        ASSERT_TRUE(solved);
+        const RadiositySolution& solution = solved->solution_ref();
+        if (furnace) {
+            const double expected = kPi / (1.0 - 0.9);
+            double worst = 0.0;
+            for (uint32_t t = 0; t < cut.triangle_count(); ++t)
+                worst = std::max(worst, std::fabs(solution.triangle_radiosity(t).x - expected) / expected);
+            std::printf("  T-junction furnace: worst relative error %.2e\n", worst);
+            EXPECT_LT(worst, 0.01);
+        } else {
+            double power[2] = {0, 0};
+            for (size_t t = 0; t < right; ++t)
+                power[t < left ? 0 : 1] += double(cut.area[t]) * solution.triangle_irradiance(uint32_t(t)).x;
+            std::printf("  T-junction floor: left half %.5f W, right half %.5f W\n", power[0], power[1]);
+            EXPECT_GT(power[0], 0.0);
+            EXPECT_NEAR(power[1] / power[0], 1.0, 0.02);
+        }
+    }
+}
+
+TEST(Stability, OneSidedAndDoubleSidedFloors) {
+    // A lamp (unit square, Le = 1) 1 m above a 2 x 2 m floor quad. Facing up, the floor is lit.
+    // Facing down and one-sided, its front sees nothing: H = 0 exactly. Facing down and
+    // doubleSided, its twin faces up and is the side that is output: the same H as the floor
+    // facing up, within 1% (the twin scene's hierarchy also holds the coincident back faces,
+    // so it refines a little differently: 0.05% measured).
+    auto floor_scene = [](bool up, bool double_sided) {
+        Scene scene;
+        scene.objects.resize(1);
+        const uint32_t floor = add_material(scene, 0.5f, Vec3f(0.0f));
+        scene.materials[floor].double_sided = double_sided;
+        const uint32_t lamp = add_material(scene, 0.0f, Vec3f(1.0f));
+        if (up) add_quad(scene, {-1, 0, -1}, {0, 0, 2}, {2, 0, 0}, floor);
+        else add_quad(scene, {-1, 0, -1}, {2, 0, 0}, {0, 0, 2}, floor);
+        add_quad(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, lamp);
+        scene.objects[0].triangle_count = uint32_t(scene.triangle_count());
+        return scene;
+    };
+    auto floor_power = [](const Scene& input, bool& lit_side_is_twin) {
+        const TwoSidedScene two = make_two_sided_scene(input);
+        std::unique_ptr<Solved> solved = solve(two.scene);
+        EXPECT_TRUE(solved);
+        if (!solved) return -1.0;
+        std::vector<Vec3f> h(two.scene.triangle_count());
+        for (uint32_t t = 0; t < h.size(); ++t) h[t] = solved->solution_ref().triangle_irradiance(t);
+        const std::vector<uint32_t> sides = output_sides(two, h);
+        lit_side_is_twin = sides[0] != 0;
+        double power = 0.0;
+        for (uint32_t t = 0; t < 2; ++t) power += double(input.area[t]) * h[sides[t]].x;
+        return power;
+    };
+    bool twin = false;
+    const double up = floor_power(floor_scene(true, false), twin);
+    EXPECT_FALSE(twin);
+    const double down_one_sided = floor_power(floor_scene(false, false), twin);
+    EXPECT_FALSE(twin);  // a one-sided triangle has no twin
+    const double down_double_sided = floor_power(floor_scene(false, true), twin);
+    EXPECT_TRUE(twin);
+    std::printf("  floor power: up %.5f, down one-sided %.5f, down double-sided %.5f W\n", up,
+                down_one_sided, down_double_sided);
+    EXPECT_GT(up, 0.1);
+    EXPECT_EQ(down_one_sided, 0.0);
+    EXPECT_NEAR(down_double_sided / up, 1.0, 0.01);
 }
 
 }  // namespace
