@@ -320,6 +320,72 @@ std::string command_line(int argc, char** argv) {
     return out;
 }
 
+// The time a curve of (seconds, rms) points needs to reach `target`: interpolated log-log
+// between the last point above and the first at or below it (in order of time). Negative when
+// the curve never gets there; `first_already` says the first point was already below.
+double time_to_reach(std::vector<std::pair<double, double>> curve, double target,
+                     bool& first_already) {
+    std::sort(curve.begin(), curve.end());
+    first_already = false;
+    for (size_t i = 0; i < curve.size(); ++i) {
+        const auto [t, e] = curve[i];
+        if (!(e <= target)) continue;
+        if (i == 0) {
+            first_already = true;
+            return t;
+        }
+        const auto [t0, e0] = curve[i - 1];
+        if (!(e0 > 0.0 && e > 0.0 && t0 > 0.0 && t > 0.0) || e0 == e) return t;
+        const double f = std::log(e0 / target) / std::log(e0 / e);
+        return std::exp(std::log(t0) + f * (std::log(t) - std::log(t0)));
+    }
+    return -1.0;
+}
+
+// report.md's headline (the error issue's benchmark): for 5%, 2% and 1% RMS, the seconds each
+// method and the reference's own curve need, and the reference's time over ours.
+void headline(std::ostringstream& md, const std::vector<Row>& rows, double reference_noise) {
+    std::vector<std::string> names;
+    for (const Method& m : kMethods) names.push_back(m.name);
+    names.push_back("reference");
+    auto curve_of = [&](const std::string& name) {
+        std::vector<std::pair<double, double>> curve;
+        for (const Row& r : rows) {
+            const bool reference = r.method.rfind("reference_spp_", 0) == 0;
+            if ((name == "reference" && reference) || r.method == name)
+                curve.push_back({r.seconds, r.rms});
+        }
+        return curve;
+    };
+    constexpr double kTargets[] = {0.05, 0.02, 0.01};
+    md << "## Time to reach an error\n\n";
+    md << "Seconds until the RMS error first reaches each level, interpolated log-log between "
+          "the measured points (`<=`: the first point was already there; `-`: never reached "
+          "in the measured range). The reference's own noise, "
+       << number(reference_noise)
+       << ", is a floor below which no curve can be measured.\n\n";
+    md << "| curve | 5% | 2% | 1% |\n|---|---|---|---|\n";
+    std::vector<double> ours(3, -1.0), reference(3, -1.0);
+    for (const std::string& name : names) {
+        const auto curve = curve_of(name);
+        if (curve.empty()) continue;
+        md << "| " << name;
+        for (int k = 0; k < 3; ++k) {
+            bool first = false;
+            const double t = time_to_reach(curve, kTargets[k], first);
+            md << " | " << (t < 0 ? std::string("-") : (first ? "<= " : "") + number(t));
+            if (name == "error") ours[k] = first ? -1.0 : t;
+            if (name == "reference") reference[k] = first ? -1.0 : t;
+        }
+        md << " |\n";
+    }
+    md << "| reference / error";
+    for (int k = 0; k < 3; ++k)
+        md << " | " << (ours[k] > 0 && reference[k] > 0 ? number(reference[k] / ours[k]) : "-");
+    md << " |\n\n";
+    md << "The error issue's goal is a ratio of at least 10 at 2%.\n\n";
+}
+
 std::string markdown(const Options& o, const std::vector<Row>& rows,
                      const std::vector<std::string>& skipped, size_t probes_used,
                      size_t excluded, double reference_noise, const std::string& command) {
@@ -352,8 +418,10 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
           "the probes (final_gather.h); rays: shadow_rays + direct_rays + the gather's (bakes), "
           "all traced rays (reference); "
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
+    md << "\n";
+    headline(md, rows, reference_noise);
     if (!skipped.empty()) {
-        md << "\n## Not measured\n\n";
+        md << "## Not measured\n\n";
         for (const std::string& line : skipped) md << "- " << line << "\n";
     }
     md << "\n";

@@ -41,8 +41,9 @@
 // from the leaf's real light too (0.6% of the emitted power with black walls, measured).
 //
 // Stiff convergence: after each Gauss-Seidel sweep an ambient term (Cohen et al. 1988) adds the
-// light still under way, estimated from the sweep's change (radiosity.cpp, ambient_correction):
-// a closed box at rho 0.999 converges in 11 sweeps, 0.9999 in 9.
+// light still under way, estimated from the sweep's change (radiosity.cpp, ambient_term), and a
+// solve stops only when that estimate, like the change itself, is below the tolerance: a closed
+// box at rho 0.999 converges in 10 sweeps, 0.9999 in 36; a closed sphere at 0.9999 in 15.
 //
 // Scope: one-sided surfaces only (front = CCW); two_sided.h makes twins of double-sided ones
 // before the solve. Refinement and solve are single-threaded; the direct light is TBB-parallel.
@@ -78,7 +79,7 @@ struct RadiositySettings {
     // reads those of the previous sweep only (its gather, push and pull see no value of its own).
     enum class Iteration { kGaussSeidel, kJacobi };
     Iteration iteration = Iteration::kGaussSeidel;
-    // The ambient-term correction after each sweep (radiosity.cpp, ambient_correction), with
+    // The ambient-term correction after each sweep (radiosity.cpp, ambient_term), with
     // either iteration; off only to measure the plain iterations.
     bool ambient_correction = true;
     // kRootSelfLink: one self-link on the root cluster (the paper's point: no quadratic phase);
