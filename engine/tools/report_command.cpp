@@ -342,7 +342,7 @@ double time_to_reach(std::vector<std::pair<double, double>> curve, double target
     return -1.0;
 }
 
-// report.md's headline (the error issue's benchmark): for 5%, 2% and 1% RMS, the seconds each
+// report.md's headline (the error issue's benchmark): for 10%, 5%, 2% and 1% RMS, the seconds each
 // method and the reference's own curve need, and the reference's time over ours.
 void headline(std::ostringstream& md, const std::vector<Row>& rows, double reference_noise) {
     std::vector<std::string> names;
@@ -357,31 +357,47 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
         }
         return curve;
     };
-    constexpr double kTargets[] = {0.05, 0.02, 0.01};
+    // The 5%, 2% and 1%, and 10% to see where curves stop short of those.
+    constexpr double kTargets[] = {0.1, 0.05, 0.02, 0.01};
+    constexpr int kCount = int(std::size(kTargets));
     md << "## Time to reach an error\n\n";
     md << "Seconds until the RMS error first reaches each level, interpolated log-log between "
           "the measured points (`<=`: the first point was already there; `-`: never reached "
           "in the measured range). The reference's own noise, "
        << number(reference_noise)
        << ", is a floor below which no curve can be measured.\n\n";
-    md << "| curve | 5% | 2% | 1% |\n|---|---|---|---|\n";
-    std::vector<double> ours(3, -1.0), reference(3, -1.0);
+    md << "| curve | 10% | 5% | 2% | 1% |\n|---|---|---|---|---|\n";
+    struct Reached {
+        double seconds = -1.0;  // < 0: not reached
+        bool at_most = false;   // the first point was already there: an upper bound
+    };
+    std::vector<Reached> ours(kCount), reference(kCount);
     for (const std::string& name : names) {
         const auto curve = curve_of(name);
         if (curve.empty()) continue;
         md << "| " << name;
-        for (int k = 0; k < 3; ++k) {
-            bool first = false;
-            const double t = time_to_reach(curve, kTargets[k], first);
-            md << " | " << (t < 0 ? std::string("-") : (first ? "<= " : "") + number(t));
-            if (name == "error") ours[k] = first ? -1.0 : t;
-            if (name == "reference") reference[k] = first ? -1.0 : t;
+        for (int k = 0; k < kCount; ++k) {
+            Reached r;
+            r.seconds = time_to_reach(curve, kTargets[k], r.at_most);
+            md << " | "
+               << (r.seconds < 0 ? std::string("-") : (r.at_most ? "<= " : "") + number(r.seconds));
+            if (name == "error") ours[k] = r;
+            if (name == "reference") reference[k] = r;
         }
         md << " |\n";
     }
+    // With our time an upper bound the ratio is a lower bound, and the other way round.
     md << "| reference / error";
-    for (int k = 0; k < 3; ++k)
-        md << " | " << (ours[k] > 0 && reference[k] > 0 ? number(reference[k] / ours[k]) : "-");
+    for (int k = 0; k < kCount; ++k) {
+        const Reached& a = reference[k];
+        const Reached& b = ours[k];
+        md << " | ";
+        if (a.seconds < 0 || b.seconds < 0 || (a.at_most && b.at_most)) {
+            md << "-";
+            continue;
+        }
+        md << (b.at_most ? ">= " : a.at_most ? "<= " : "") << number(a.seconds / b.seconds);
+    }
     md << " |\n\n";
     md << "The error issue's goal is a ratio of at least 10 at 2%.\n\n";
 }

@@ -157,7 +157,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
                              "| quadratic |", "reference_spp_16", "error_vs_time.png",
                              "isotropic clusters", "Jacobi iteration", "every pair of input",
                              "nproc", "--eps-list 0.3,0.1", "## Time to reach an error",
-                             "| reference / error |", "| 5% | 2% | 1% |"})
+                             "| reference / error |", "| 10% | 5% | 2% | 1% |"})
         EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
     EXPECT_FALSE(contains(md, "Not measured")) << md;  // every method ran on this small scene
 }

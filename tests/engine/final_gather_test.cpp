@@ -17,22 +17,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// A black 4 x 4 m floor (y = 0, facing up), a unit-square emitter (Le = 1) facing down at
-// height 1 over its middle, and optionally a black 2 x 2 m blocker at height 0.5 (facing up),
-// which hides the emitter from every floor point with |x| and |z| <= 1.5.
-Scene floor_under_emitter(bool blocker) {
-    Scene scene;
-    Material black, light;
-    black.reflectance = Vec3f(0.0f);
-    light.reflectance = Vec3f(0.0f);
-    light.emission = Vec3f(1.0f);
-    scene.materials = {black, light};
-    scene.objects.resize(3);
-    testing::add_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, 8, 0, 0);
-    testing::add_grid(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, 2, 1, 1);
-    if (blocker) testing::add_grid(scene, {-1, 0.5f, -1}, {0, 0, 2}, {2, 0, 0}, 2, 0, 2);
-    return scene;
-}
 
 struct Solved {
     Scene scene;
@@ -44,7 +28,7 @@ struct Solved {
 // A deliberately coarse solve (eps 0.3), so that leaf values are far from point values.
 std::unique_ptr<Solved> solve_coarse(bool blocker) {
     auto out = std::make_unique<Solved>();
-    out->scene = floor_under_emitter(blocker);
+    out->scene = testing::floor_under_emitter(8, blocker);  // see test_scenes.h
     Expected<ClusterTree> tree = build_cluster_tree(out->scene);
     EXPECT_TRUE(tree);
     out->tree = std::move(*tree);

@@ -126,21 +126,7 @@ TEST(Radiosity, ClosedSceneConservesEnergy) {
     }
 }
 
-// A black 4 x 4 m floor of cells x cells quads facing up, a unit square emitter (Le = 1,
-// black) facing down at height 1 and, optionally, a black 2 x 2 blocker at height 0.5.
-Scene floor_under_emitter(int cells, bool blocker) {
-    Scene scene;
-    Material black, light;
-    black.reflectance = Vec3f(0.0f);
-    light.reflectance = Vec3f(0.0f);
-    light.emission = Vec3f(1.0f);
-    scene.materials = {black, light};
-    scene.objects.resize(3);
-    add_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, cells, 0, 0);     // floor, faces +y
-    add_grid(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, 2, 1, 1);   // emitter, faces -y
-    if (blocker) add_grid(scene, {-1, 0.5f, -1}, {0, 0, 2}, {2, 0, 0}, 2, 0, 2);  // faces +y
-    return scene;
-}
+using testing::floor_under_emitter;
 
 // The exact irradiance averaged over surface element e of `el`, from `exact(x)` at the 48
 // points of the sampling pattern (a smooth field: the quadrature error is far below 1e-4).

@@ -25,6 +25,20 @@ void add_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t 
         }
 }
 
+Scene floor_under_emitter(int cells, bool blocker) {
+    Scene scene;
+    Material black, light;
+    black.reflectance = Vec3f(0.0f);
+    light.reflectance = Vec3f(0.0f);
+    light.emission = Vec3f(1.0f);
+    scene.materials = {black, light};
+    scene.objects.resize(3);
+    add_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, cells, 0, 0);     // floor, faces +y
+    add_grid(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, 2, 1, 1);   // emitter, faces -y
+    if (blocker) add_grid(scene, {-1, 0.5f, -1}, {0, 0, 2}, {2, 0, 0}, 2, 0, 2);  // faces +y
+    return scene;
+}
+
 void add_box(Scene& scene, Bounds3f box, int subdivisions, uint32_t material) {
     const uint32_t object = uint32_t(scene.objects.size());
     SceneObject record;
