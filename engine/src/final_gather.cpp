@@ -31,8 +31,11 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
                          const FinalGatherSettings& settings)
     : scene_(scene), solution_(solution), visibility_(visibility),
       // Without a sky, DirectLight's escape directions only feed the solver's normalisation.
-      direct_(scene, sky, visibility, sky && sky->emits() ? settings.sky_samples : 1),
-      settings_(settings) {}
+      direct_(scene, sky, visibility,
+              sky && sky->emits() ? std::clamp(settings.sky_samples, 1, 4096) : 1),
+      settings_(settings) {
+    settings_.rays = std::clamp(settings_.rays, 1, 1'000'000);
+}
 
 size_t FinalGather::rays() const { return rays_.load(std::memory_order_relaxed); }
 

@@ -570,9 +570,9 @@ private:
     // Gathers at e, pushes the irradiance down, and pulls B up, updating in place (Gauss-
     // Seidel). `b` is the radiosity senders are read from (radiosity_ itself, or unit_).
     // from_above is the irradiance gathered by e's surface ancestors (with isotropic clusters,
-    // also by its clusters); take_pending says whether
-    // the cluster light in pending_ is still to be weighed here (only at the first surface below
-    // a cluster: its sub-elements receive it through from_above).
+    // also by its clusters); take_pending says whether the cluster light in pending_ is still to
+    // be weighed here (only at the first surface below a cluster: its sub-elements receive it
+    // through from_above).
     void sweep_node(const std::vector<Vec3f>& b, Pass pass, uint32_t e, Vec3f from_above,
                     bool take_pending) {
         if (elements_.is_cluster(e)) {

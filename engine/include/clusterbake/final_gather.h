@@ -12,10 +12,11 @@
 // F the exact point-to-triangle form factor (form_factor.h; q one-sided, as in the solver),
 // V the visible fraction of q seen from x, and the direct light (punctual lights, sky) from
 // direct_light.h at the point. Visibility is estimated with a budget of shadow rays spread in
-// proportion to each element's unoccluded share F * B: an element whose share earns one or
-// more rays gets that many (stratified points on it), and one that earns a fraction p < 1 is
-// traced once with probability p and weighed by 1 / p (an unbiased estimate, Russian roulette).
-// Everything is seeded by (seed, element), so a value depends on nothing but its inputs.
+// proportion to each element's unoccluded share F * B by systematic sampling (final_gather.cpp
+// says how), and each element's visible fraction is weighted by the form-factor kernel at its
+// rays' points, so that the near part of a half-hidden element counts more than the far part.
+// Everything is seeded by (seed, point index), so a value depends on nothing but its inputs and
+// is the same on any thread.
 //
 // Cost: the unoccluded pass is linear in the leaf count (boxes behind the point's tangent
 // plane and unlit clusters are skipped), the rays are the budget. Meant for probes (hundreds
@@ -32,11 +33,11 @@
 namespace clusterbake {
 
 struct FinalGatherSettings {
-    // Shadow-ray budget per point; range [1, 1e6]. On the Cornell box of ../shared the gather's
-    // own noise at 4096 is about 1.5% RMS (relative RMS against a 16k-path reference 0.0528,
-    // against 0.0526 with 32768 rays and the earlier, unstratified sampler).
+    // Shadow-ray budget per point, clamped to [1, 1e6]. On the Cornell box of ../shared 4096
+    // rays gave a relative RMS of 0.0528 against a 16k-path reference, 32768 rays 0.0526: the
+    // gather's own noise is small beside the solver's error.
     int rays = 4096;
-    int sky_samples = 256;   // sky directions per point (DirectLight); range [1, 4096]
+    int sky_samples = 256;   // sky directions per point (DirectLight); clamped to [1, 4096]
     uint64_t seed = 1;
 };
 
