@@ -1,6 +1,7 @@
 #include "clusterbake/scene_generators.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -821,6 +822,78 @@ Scene make_architectural_scene(size_t target_triangles, uint64_t seed) {
         }
         b.end_object();
     }
+    return scene;
+}
+
+namespace {
+
+Scene furnace_scene(float reflectance, Vec3f emission, const char* name) {
+    Scene scene;
+    Material m;
+    m.name = "furnace";
+    m.reflectance = Vec3f(reflectance);
+    m.emission = emission;
+    scene.materials.push_back(m);
+    SceneObject object;
+    object.node = object.mesh = 0;
+    object.name = name;
+    scene.objects.push_back(object);
+    return scene;
+}
+
+// Adds a triangle of object 0, its corners numbered 3t, 3t + 1, 3t + 2 (scene_generators.h).
+void add_furnace_triangle(Scene& scene, Vec3f a, Vec3f b, Vec3f c) {
+    const uint32_t t = uint32_t(scene.triangle_count());
+    scene.add_triangle(a, b, c, 0, 0, {3 * t, 3 * t + 1, 3 * t + 2});
+}
+
+}  // namespace
+
+Scene make_furnace_box(int cells, float reflectance, Vec3f emission) {
+    cells = std::clamp(cells, 1, 64);
+    Scene scene = furnace_scene(reflectance, emission, "furnace_box");
+    const Vec3f o{0, 0, 0}, x{1, 0, 0}, y{0, 1, 0}, z{0, 0, 1};
+    struct Face {
+        Vec3f origin, u, v;  // front = u x v, into the cube
+    };
+    const Face faces[6] = {{o, x, y}, {o + z, y, x}, {o, y, z},
+                           {o + x, z, y}, {o, z, x}, {o + y, x, z}};
+    const float step = 1.0f / float(cells);
+    for (const Face& f : faces)
+        for (int i = 0; i < cells; ++i)
+            for (int j = 0; j < cells; ++j) {
+                const Vec3f a = f.origin + f.u * (float(i) * step) + f.v * (float(j) * step);
+                const Vec3f b = a + f.u * step, c = b + f.v * step, d = a + f.v * step;
+                add_furnace_triangle(scene, a, b, c);
+                add_furnace_triangle(scene, a, c, d);
+            }
+    scene.objects[0].triangle_count = uint32_t(scene.triangle_count());
+    return scene;
+}
+
+Scene make_furnace_sphere(int levels, float reflectance, Vec3f emission) {
+    levels = std::clamp(levels, 0, 6);
+    Scene scene = furnace_scene(reflectance, emission, "furnace_sphere");
+    const Vec3f px{1, 0, 0}, nx{-1, 0, 0}, py{0, 1, 0}, ny{0, -1, 0}, pz{0, 0, 1}, nz{0, 0, -1};
+    // The octahedron's faces, counter-clockwise seen from outside.
+    std::vector<std::array<Vec3f, 3>> faces = {{px, py, pz}, {py, nx, pz}, {nx, ny, pz},
+                                               {ny, px, pz}, {py, px, nz}, {nx, py, nz},
+                                               {ny, nx, nz}, {px, ny, nz}};
+    for (int l = 0; l < levels; ++l) {
+        std::vector<std::array<Vec3f, 3>> finer;
+        finer.reserve(faces.size() * 4);
+        for (const auto& f : faces) {
+            const Vec3f ab = normalize(f[0] + f[1]), bc = normalize(f[1] + f[2]),
+                        ca = normalize(f[2] + f[0]);
+            finer.push_back({f[0], ab, ca});
+            finer.push_back({ab, f[1], bc});
+            finer.push_back({ca, bc, f[2]});
+            finer.push_back({ab, bc, ca});
+        }
+        faces = std::move(finer);
+    }
+    for (const auto& f : faces) add_furnace_triangle(scene, f[0], f[2], f[1]);  // facing in
+    scene.objects[0].triangle_count = uint32_t(scene.triangle_count());
     return scene;
 }
 

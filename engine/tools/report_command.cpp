@@ -28,6 +28,7 @@
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/sampling.h"
+#include "clusterbake/scene_generators.h"
 #include "clusterbake/two_sided.h"
 
 namespace clusterbake::cli {
@@ -37,7 +38,7 @@ constexpr std::string_view kUsageHead =
     "usage: clusterbake report SCENE --out DIR [--eps-list A,B,...] [--probes N]\n"
     "                          [--reference-spp N] [--seed S] [--emission NAME=R,G,B]...\n"
     "                          [--emission-scale R,G,B] [--sky R,G,B] [--sky-exr FILE]\n"
-    "                          [--quiet]\n"
+    "                          [--no-stability] [--quiet]\n"
     "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
     "  --out             the directory for error_vs_time.csv, error_vs_time.png and report.md\n"
     "                    (created if missing; those three files are replaced)\n"
@@ -51,6 +52,8 @@ constexpr std::string_view kUsageHead =
     "                    quarter of this)\n"
     "  --seed            random seed of the probes and the reference (default 1)\n";
 constexpr std::string_view kUsageTail =
+    "  --no-stability    leave out report.md's stability section (closed box and sphere\n"
+    "                    furnaces at rho 0.9 to 0.9999, a few seconds)\n"
     "  --quiet           no progress, warnings or summary on stderr\n";
 
 const std::string& usage() {
@@ -69,6 +72,7 @@ struct Options {
     int reference_spp = 4096;
     uint64_t seed = 1;
     SceneOptions scene_options;
+    bool stability = true;
     bool quiet = false;
 };
 
@@ -97,6 +101,8 @@ Expected<Options> parse(Args& args) {
             if (!option_error) return option_error;
         } else if (arg == "--quiet") {
             o.quiet = true;
+        } else if (arg == "--no-stability") {
+            o.stability = false;
         } else if (arg == "--out" || arg == "--eps-list" || arg == "--probes" ||
                    arg == "--reference-spp" || arg == "--seed") {
             Expected<std::string> v = args.value_of(arg);
@@ -320,6 +326,82 @@ std::string command_line(int argc, char** argv) {
     return out;
 }
 
+// The stability section (error issue, section 3): the stiff furnaces, solved as a bake would
+// (Embree, default settings but elements no finer than 1e-3 of the area: the closed form needs
+// none), each against B = E / (1 - rho). The ctest suite (stability_test.cpp) holds the same
+// and more cases to their bounds; this shows the figures beside the error curves.
+struct FurnaceCase {
+    std::string shape;
+    float rho = 0.0f;
+    double worst = NAN;  // largest relative error of B over the triangles
+    size_t sweeps = 0;
+    double seconds = 0.0;
+    bool physical = true;  // no NaN, Inf or negative value
+    std::string failure;   // the solve's error, if it failed
+};
+
+std::vector<FurnaceCase> run_furnaces(Progress& progress) {
+    std::vector<FurnaceCase> out;
+    for (const char* shape : {"box (48 triangles)", "sphere (128 triangles)"})
+        for (float rho : {0.9f, 0.99f, 0.999f, 0.9999f}) {
+            FurnaceCase c;
+            c.shape = shape;
+            c.rho = rho;
+            const auto start = std::chrono::steady_clock::now();
+            const Scene scene = shape[0] == 'b' ? make_furnace_box(2, rho, Vec3f(1.0f))
+                                                : make_furnace_sphere(2, rho, Vec3f(1.0f));
+            Expected<ClusterTree> tree = build_cluster_tree(scene);
+            Expected<std::unique_ptr<EmbreeVisibility>> visibility =
+                EmbreeVisibility::create(scene);
+            if (!tree || !visibility) {
+                c.failure = !tree ? tree.status().to_string() : visibility.status().to_string();
+                out.push_back(c);
+                continue;
+            }
+            RadiositySettings settings;
+            settings.min_area_fraction = 1e-3;
+            settings.max_sweeps = 1000;
+            settings.visibility = visibility->get();
+            Expected<RadiositySolution> solution =
+                solve_radiosity(scene, *tree, settings, &progress);
+            c.seconds = seconds_since(start);
+            if (!solution) {
+                c.failure = solution.status().to_string();
+                out.push_back(c);
+                continue;
+            }
+            const double expected = 3.14159265358979323846 / (1.0 - double(rho));
+            c.worst = 0.0;
+            for (uint32_t t = 0; t < scene.triangle_count(); ++t) {
+                const Vec3f b = solution->triangle_radiosity(t);
+                for (int k = 0; k < 3; ++k) c.physical &= std::isfinite(b[k]) && b[k] >= 0.0f;
+                c.worst = std::max(c.worst, std::fabs(b.x - expected) / expected);
+            }
+            c.sweeps = solution->stats.sweeps;
+            out.push_back(c);
+            if (progress.cancelled()) break;
+        }
+    return out;
+}
+
+void stability_section(std::ostringstream& md, const std::vector<FurnaceCase>& cases) {
+    md << "## Stability: closed furnaces\n\n";
+    md << "Every triangle emits Le = 1 with reflectance rho inside a closed box or sphere, so "
+          "B = pi / (1 - rho) everywhere. It holds when every value is finite and non-negative, "
+          "the largest relative error is at most 1% and the solve took at most 100 sweeps. The "
+          "other cases (scale, offset, dynamic range, slivers, T-junctions, leaks, one- and "
+          "double-sided, the shared scenes) are in the ctest suite, `stability_test.cpp`.\n\n";
+    md << "| furnace | rho | worst relative error | sweeps | seconds | holds |\n";
+    md << "|---|---|---|---|---|---|\n";
+    for (const FurnaceCase& c : cases) {
+        const bool holds = c.failure.empty() && c.physical && c.worst <= 0.01 && c.sweeps <= 100;
+        md << "| " << c.shape << " | " << number(c.rho) << " | "
+           << (c.failure.empty() ? number(c.worst) : c.failure) << " | " << c.sweeps << " | "
+           << number(c.seconds) << " | " << (holds ? "yes" : "NO") << " |\n";
+    }
+    md << "\n";
+}
+
 // The time a curve of (seconds, rms) points needs to reach `target`: interpolated log-log
 // between the last point above and the first at or below it (in order of time). Negative when
 // the curve never gets there; `first_already` says the first point was already below.
@@ -403,7 +485,8 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
 }
 
 std::string markdown(const Options& o, const std::vector<Row>& rows,
-                     const std::vector<std::string>& skipped, size_t probes_used,
+                     const std::vector<std::string>& skipped,
+                     const std::vector<FurnaceCase>& furnaces, size_t probes_used,
                      size_t excluded, double reference_noise, const std::string& command) {
     std::ostringstream md;
     md << "# Error against time: " << o.scene << "\n\n";
@@ -436,6 +519,7 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
     md << "\n";
     headline(md, rows, reference_noise);
+    if (!furnaces.empty()) stability_section(md, furnaces);
     if (!skipped.empty()) {
         md << "## Not measured\n\n";
         for (const std::string& line : skipped) md << "- " << line << "\n";
@@ -607,6 +691,13 @@ int run_report(Args& args, int argc, char** argv) {
         warnings.push_back("no probe has a reference H > 0: the errors are nan");
     rows.insert(rows.end(), reference_rows.begin(), reference_rows.end());
 
+    // ---- the stability section
+    std::vector<FurnaceCase> furnaces;
+    if (o.stability) {
+        furnaces = run_furnaces(bar.progress());
+        if (bar.progress().cancelled()) return interrupted();
+    }
+
     // ---- outputs
     const std::filesystem::path dir(o.out_dir);
     const std::string csv_path = (dir / "error_vs_time.csv").string();
@@ -639,7 +730,7 @@ int run_report(Args& args, int argc, char** argv) {
     if (Status s = write_png(*plot, png_path); !s) return failed(s);
     written.push_back(png_path);
 
-    const std::string md = markdown(o, rows, skipped, probes_used, reference->stats.excluded, noise,
+    const std::string md = markdown(o, rows, skipped, furnaces, probes_used, reference->stats.excluded, noise,
                                     command_line(argc, argv));
     if (Status s = write_text(md_path, md); !s) return failed(s);
     written.push_back(md_path);

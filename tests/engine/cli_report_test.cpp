@@ -26,7 +26,7 @@ using testing::describe;
 using testing::read_text;
 
 // The small run takes a second or two; only a hang trips this.
-constexpr std::chrono::seconds kTimeout{120};
+constexpr std::chrono::seconds kTimeout{300};  // only catches a hang (ASan runs take ~70 s)
 
 std::vector<std::string> split(const std::string& text, char separator) {
     std::vector<std::string> out;
@@ -160,6 +160,11 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
                              "| reference / error |", "| 10% | 5% | 2% | 1% |"})
         EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
     EXPECT_FALSE(contains(md, "Not measured")) << md;  // every method ran on this small scene
+    // The stability section: every furnace holds (B = E / (1 - rho) within 1% in <= 100 sweeps).
+    for (const char* part : {"## Stability: closed furnaces", "| box (48 triangles) | 0.9999 |",
+                             "| sphere (128 triangles) | 0.9999 |"})
+        EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
+    EXPECT_FALSE(contains(md, "| NO |")) << md;
 }
 
 }  // namespace

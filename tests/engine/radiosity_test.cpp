@@ -18,24 +18,10 @@ constexpr double kPi = 3.14159265358979323846;
 
 using testing::add_grid;
 
-// The inside of a unit cube, every face facing inwards, all of one material.
+// The inside of a unit cube, every face facing inwards, all of one material (the z = 0 face's
+// 2 * cells^2 triangles first).
 Scene closed_box(int cells, float reflectance, float radiance) {
-    Scene scene;
-    Material m;
-    m.name = "wall";
-    m.reflectance = Vec3f(reflectance);
-    m.emission = Vec3f(radiance);
-    scene.materials.push_back(m);
-    scene.objects.push_back({});
-    const Vec3f o{0, 0, 0}, x{1, 0, 0}, y{0, 1, 0}, z{0, 0, 1};
-    add_grid(scene, o, x, y, cells, 0, 0);              // z = 0, normal +z
-    add_grid(scene, o + z, y, x, cells, 0, 0);          // z = 1, normal -z
-    add_grid(scene, o, y, z, cells, 0, 0);              // x = 0, normal +x
-    add_grid(scene, o + x, z, y, cells, 0, 0);          // x = 1, normal -x
-    add_grid(scene, o, z, x, cells, 0, 0);              // y = 0, normal +y
-    add_grid(scene, o + y, x, z, cells, 0, 0);          // y = 1, normal -y
-    scene.objects[0].triangle_count = uint32_t(scene.triangle_count());
-    return scene;
+    return make_furnace_box(cells, reflectance, Vec3f(radiance));
 }
 
 Expected<RadiositySolution> solve(const Scene& scene, ClusterTree& tree,

@@ -3,7 +3,6 @@
 // case also checks that no value is NaN, infinite or negative.
 #include <gtest/gtest.h>
 
-#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -12,6 +11,7 @@
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/embree_visibility.h"
 #include "clusterbake/radiosity.h"
+#include "clusterbake/scene_generators.h"
 #include "clusterbake/two_sided.h"
 
 namespace clusterbake {
@@ -233,39 +233,13 @@ TEST(Stability, ASingleTriangle) {
     EXPECT_NEAR(solved->solution_ref().triangle_radiosity(0).x, 2.0 * kPi, 1e-5);
 }
 
-// The inside of a unit sphere: an octahedron subdivided `levels` times (8 * 4^levels
-// triangles), corners on the sphere, every triangle facing the centre.
-void add_inward_sphere(Scene& scene, int levels, uint32_t material) {
-    std::vector<std::array<Vec3f, 3>> faces;
-    const Vec3f px{1, 0, 0}, nx{-1, 0, 0}, py{0, 1, 0}, ny{0, -1, 0}, pz{0, 0, 1}, nz{0, 0, -1};
-    // Outward (counter-clockwise seen from outside) octants.
-    faces = {{px, py, pz}, {py, nx, pz}, {nx, ny, pz}, {ny, px, pz},
-             {py, px, nz}, {nx, py, nz}, {ny, nx, nz}, {px, ny, nz}};
-    for (int l = 0; l < levels; ++l) {
-        std::vector<std::array<Vec3f, 3>> finer;
-        for (const auto& f : faces) {
-            const Vec3f ab = normalize(f[0] + f[1]), bc = normalize(f[1] + f[2]),
-                        ca = normalize(f[2] + f[0]);
-            finer.push_back({f[0], ab, ca});
-            finer.push_back({ab, f[1], bc});
-            finer.push_back({ca, bc, f[2]});
-            finer.push_back({ab, bc, ca});
-        }
-        faces = std::move(finer);
-    }
-    for (const auto& f : faces) scene.add_triangle(f[0], f[2], f[1], material, 0);  // inward
-}
-
 TEST(Stability, ClosedSphereFurnace) {
     // Every facet of a closed sphere (512 facets) emits E = pi with reflectance rho: B =
     // E / (1 - rho) everywhere, within 1% (the furnace bound), in at most 100 sweeps,
     // for rho up to 0.9999 (an amplification of 1e4). Unlike the box, every pair of facets sees
     // each other at a different angle, and none is coplanar.
     for (float rho : {0.9f, 0.99f, 0.999f, 0.9999f}) {
-        Scene scene;
-        scene.objects.resize(1);
-        add_inward_sphere(scene, 3, add_material(scene, rho, Vec3f(1.0f)));
-        scene.objects[0].triangle_count = uint32_t(scene.triangle_count());
+        const Scene scene = make_furnace_sphere(3, rho, Vec3f(1.0f));
         std::unique_ptr<Solved> solved = solve(scene);
         ASSERT_TRUE(solved);
         const RadiositySolution& solution = solved->solution_ref();

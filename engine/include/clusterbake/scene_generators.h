@@ -52,4 +52,12 @@ Scene make_furnished_room(int tessellation = 4);
 // 1M triangles (about 420 rooms, 7,700 objects) take about 0.1 s to generate.
 Scene make_architectural_scene(size_t target_triangles, uint64_t seed);
 
+// Furnaces for the stiff cases (error-report issue, section 3): the inside of a closed unit cube
+// (each face cells x cells quads) or of a unit sphere (an octahedron subdivided `levels` times:
+// 8 * 4^levels triangles, corners on the sphere), every triangle facing in, all of one material
+// "furnace" with the given reflectance and emitted radiance. Closed, so B = E / (1 - rho)
+// everywhere, E = pi * Le. One object each. cells is clamped to [1, 64], levels to [0, 6].
+Scene make_furnace_box(int cells, float reflectance, Vec3f emission);
+Scene make_furnace_sphere(int levels, float reflectance, Vec3f emission);
+
 }  // namespace clusterbake
