@@ -209,5 +209,37 @@ TEST(ArchitecturalSceneSeeds, FurnitureStandsOnTheFloorOfItsStorey) {
     }
 }
 
+TEST(Furnaces, ClosedAndFacingIn) {
+    // The box: 6 faces of cells^2 quads; the sphere: 8 * 4^levels facets with corners on the
+    // unit sphere. Every front faces the centre (the box's (0.5, 0.5, 0.5), the sphere's
+    // origin), and the areas sum to the closed surface's (the sphere's polyhedron a little
+    // below 4 pi: 3% at 3 levels).
+    const Scene box = make_furnace_box(3, 0.9f, Vec3f(1.0f));
+    expect_well_formed(box);
+    EXPECT_EQ(box.triangle_count(), 6u * 9u * 2u);
+    double box_area = 0.0;
+    for (uint32_t t = 0; t < box.triangle_count(); ++t) {
+        const Vec3f c = (box.p0[t] + box.p1[t] + box.p2[t]) * (1.0f / 3.0f);
+        EXPECT_LT(dot(box.normal[t], c - Vec3f(0.5f)), 0.0f) << t;
+        box_area += box.area[t];
+    }
+    EXPECT_NEAR(box_area, 6.0, 1e-5);
+    EXPECT_EQ(box.materials[0].reflectance.x, 0.9f);
+
+    const Scene sphere = make_furnace_sphere(3, 0.5f, Vec3f(2.0f));
+    expect_well_formed(sphere);
+    EXPECT_EQ(sphere.triangle_count(), 8u * 64u);
+    double sphere_area = 0.0;
+    for (uint32_t t = 0; t < sphere.triangle_count(); ++t) {
+        EXPECT_NEAR(length(sphere.p0[t]), 1.0f, 1e-6f);
+        const Vec3f c = (sphere.p0[t] + sphere.p1[t] + sphere.p2[t]) * (1.0f / 3.0f);
+        EXPECT_LT(dot(sphere.normal[t], c), 0.0f) << t;
+        sphere_area += sphere.area[t];
+    }
+    EXPECT_LT(sphere_area, 4.0 * 3.14159265358979323846);
+    EXPECT_GT(sphere_area, 0.95 * 4.0 * 3.14159265358979323846);
+    EXPECT_EQ(sphere.materials[0].emission.x, 2.0f);
+}
+
 }  // namespace
 }  // namespace clusterbake
