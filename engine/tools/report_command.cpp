@@ -1,7 +1,8 @@
 // clusterbake report: error against time. Bakes a scene in-process at several eps with each
-// oracle the solver has, measures every bake against the independent Monte Carlo reference
-// (path_tracer.h) at probes placed uniformly by area, and writes a CSV, a log-log plot and a
-// Markdown summary. The reference's own error against its time (fewer paths per probe against
+// method (the product and the variants the error issue compares), measures every bake against
+// the independent Monte Carlo reference (path_tracer.h) at probes placed uniformly by area, and
+// writes a CSV, a log-log plot and a Markdown summary with the time to reach each error level
+// and the stiff furnaces. The reference's own error against its time (fewer paths per probe against
 // the full count) is drawn beside, so the solver is compared with simply tracing longer.
 
 #include <algorithm>
