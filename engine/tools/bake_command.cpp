@@ -121,26 +121,15 @@ Expected<Options> parse(Args& args) {
             if (arg == "--report") o.report = *v;
             if (arg == "--probes") o.probes = *v;
             if (arg == "--probes-out") o.probes_out = *v;
-            if (arg == "--eps") {
-                Expected<double> x = parse_number(*v, "--eps", 0.0, 1.0, /*lo_open=*/true);
-                if (!x) return x.status();
-                o.eps = *x;
-            }
-            if (arg == "--exposure") {
-                Expected<double> x = parse_number(*v, "--exposure", 0.0, 1e30, /*lo_open=*/true);
-                if (!x) return x.status();
-                o.exposure = *x;
-            }
-            if (arg == "--threads") {
-                Expected<unsigned> n = parse_threads(*v);
-                if (!n) return n.status();
-                o.threads = *n;
-            }
-            if (arg == "--max-seconds") {
-                Expected<double> x = parse_number(*v, "--max-seconds", 0.0, 1e9, /*lo_open=*/true);
-                if (!x) return x.status();
-                o.max_seconds = *x;
-            }
+            constexpr bool kOpen = true;  // parse_number's lo_open: the lower bound excluded
+            Status parsed;
+            if (arg == "--eps") parsed = assign(parse_number(*v, arg, 0.0, 1.0, kOpen), o.eps);
+            if (arg == "--exposure")
+                parsed = assign(parse_number(*v, arg, 0.0, 1e30, kOpen), o.exposure);
+            if (arg == "--threads") parsed = assign(parse_threads(*v), o.threads);
+            if (arg == "--max-seconds")
+                parsed = assign(parse_number(*v, arg, 0.0, 1e9, kOpen), o.max_seconds);
+            if (!parsed) return parsed;
             if (arg == "--oracle") {
                 if (*v == "error") {
                     o.oracle = RadiositySettings::Oracle::kError;

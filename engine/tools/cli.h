@@ -63,6 +63,19 @@ Expected<long long> parse_integer(std::string_view text, std::string_view what, 
 Expected<std::vector<int>> parse_int_list(std::string_view text, std::string_view what, int lo,
                                           int hi);
 
+// The largest --seed any command takes.
+inline constexpr long long kMaxSeed = 1ll << 62;
+
+// Stores a parsed option value in `out` (converted to its type), or returns the parser's error,
+// so that each flag of an option loop is one line:
+//     if (arg == "--spp") parsed = assign(parse_integer(*v, "--spp", 2, 1 << 30), o.spp);
+template <typename T, typename U>
+Status assign(Expected<T> parsed, U& out) {
+    if (!parsed) return parsed.status();
+    out = U(*parsed);
+    return Status::ok();
+}
+
 // A progress bar on stderr: redrawn in place on a terminal, a line per quarter otherwise.
 class ProgressBar {
 public:

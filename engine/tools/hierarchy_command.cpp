@@ -59,9 +59,7 @@ Expected<Options> parse(Args& args) {
             if (arg == "--cache-dir") o.cache_dir = *v;
             if (arg == "--picture") o.picture = *v;
             if (arg == "--threads") {
-                Expected<unsigned> n = parse_threads(*v);
-                if (!n) return n.status();
-                o.threads = *n;
+                if (Status s = assign(parse_threads(*v), o.threads); !s) return s;
             }
             if (arg == "--levels") {
                 Expected<std::vector<int>> l = parse_int_list(*v, "--levels", 0, 65535);

@@ -66,21 +66,11 @@ Expected<Options> parse(Args& args) {
             if (!v) return v.status();
             if (arg == "--probes") o.probes = *v;
             if (arg == "--probes-out") o.probes_out = *v;
-            if (arg == "--spp") {
-                Expected<long long> n = parse_integer(*v, "--spp", 2, 1 << 30);
-                if (!n) return n.status();
-                o.spp = int(*n);
-            }
-            if (arg == "--seed") {
-                Expected<long long> n = parse_integer(*v, "--seed", 0, (1ll << 62));
-                if (!n) return n.status();
-                o.seed = uint64_t(*n);
-            }
-            if (arg == "--threads") {
-                Expected<unsigned> n = parse_threads(*v);
-                if (!n) return n.status();
-                o.threads = *n;
-            }
+            Status parsed;
+            if (arg == "--spp") parsed = assign(parse_integer(*v, arg, 2, 1 << 30), o.spp);
+            if (arg == "--seed") parsed = assign(parse_integer(*v, arg, 0, kMaxSeed), o.seed);
+            if (arg == "--threads") parsed = assign(parse_threads(*v), o.threads);
+            if (!parsed) return parsed;
         } else if (Status s = accept_scene_argument(arg, o.scene); !s) {
             return s;
         }

@@ -114,21 +114,12 @@ Expected<Options> parse(Args& args) {
                 if (!list) return list.status();
                 o.eps_list = std::move(*list);
             }
-            if (arg == "--probes") {
-                Expected<long long> n = parse_integer(*v, "--probes", 1, 1000000);
-                if (!n) return n.status();
-                o.probes = int(*n);
-            }
-            if (arg == "--reference-spp") {
-                Expected<long long> n = parse_integer(*v, "--reference-spp", 2, 1 << 30);
-                if (!n) return n.status();
-                o.reference_spp = int(*n);
-            }
-            if (arg == "--seed") {
-                Expected<long long> n = parse_integer(*v, "--seed", 0, (1ll << 62));
-                if (!n) return n.status();
-                o.seed = uint64_t(*n);
-            }
+            Status parsed;
+            if (arg == "--probes") parsed = assign(parse_integer(*v, arg, 1, 1000000), o.probes);
+            if (arg == "--reference-spp")
+                parsed = assign(parse_integer(*v, arg, 2, 1 << 30), o.reference_spp);
+            if (arg == "--seed") parsed = assign(parse_integer(*v, arg, 0, kMaxSeed), o.seed);
+            if (!parsed) return parsed;
         } else if (Status s = accept_scene_argument(arg, o.scene); !s) {
             return s;
         }

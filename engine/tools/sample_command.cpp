@@ -30,7 +30,7 @@ int run_sample(Args& args) {
             if (!v) return usage_error(v.status().message(), kUsage);
             Expected<long long> n = arg == "--triangles"
                                         ? parse_integer(*v, arg, 1000, 100'000'000)
-                                        : parse_integer(*v, arg, 0, (1ll << 62));
+                                        : parse_integer(*v, arg, 0, kMaxSeed);
             if (!n) return usage_error(n.status().message(), kUsage);
             (arg == "--triangles" ? triangles : seed) = *n;
         } else if (arg.starts_with("-")) {
