@@ -5,14 +5,9 @@
 // test), else from beside the test binary; the tests skip when neither exists.
 //
 // Every test works in its own temporary directory whose name contains a space.
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <signal.h>
-#include <spawn.h>
 #include <stdlib.h>
-#include <sys/wait.h>
 #include <tiny_gltf.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -21,7 +16,6 @@
 #include <fstream>
 #include <iterator>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -308,48 +302,23 @@ TEST_F(CliBake, MissingSceneIsNamed) {
 
 TEST_F(CliBake, CtrlCExits130AndLeavesNoOutput) {
     // The furnished room's solve takes seconds (about 2.7 s in a release build), so a SIGINT
-    // after 0.3 s lands in it. run_process.h cannot send signals, hence posix_spawn here.
+    // after 0.3 s lands in it.
     const fs::path scene = path("room.glb");
     const ProcessResult sampled = run({"sample", "furnished_room", scene.string()});
     ASSERT_EQ(sampled.exit_code, 0) << describe(sampled);
     const fs::path out = path("room out.glb");
     const fs::path report_file = path("room report.json");
-    const fs::path err_file = path("stderr.txt");
-    std::vector<std::string> args{cli_.string(), "bake",   scene.string(), "-o",
-                                  out.string(),  "--report", report_file.string()};
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_file.c_str(),
-                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = -1;
-    const int spawned = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    ASSERT_EQ(spawned, 0) << "posix_spawn " << args[0];
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    ASSERT_EQ(::kill(pid, SIGINT), 0);
     // The solver polls for cancellation between Gauss-Seidel sweeps, not inside a refinement
     // pass, so the exit may come only at the end of the current pass (most of the bake here);
     // the CLI also checks after every stage. kTimeout only catches a hang.
-    int status = 0;
-    const auto deadline = std::chrono::steady_clock::now() + kTimeout;
-    pid_t done = 0;
-    while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 &&
-           std::chrono::steady_clock::now() < deadline)
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    if (done == 0) {
-        ::kill(pid, SIGKILL);
-        ::waitpid(pid, &status, 0);
-        FAIL() << "clusterbake did not stop after SIGINT";
-    }
-    std::ifstream err_in(err_file);
-    const std::string err{std::istreambuf_iterator<char>(err_in), std::istreambuf_iterator<char>()};
-    ASSERT_TRUE(WIFEXITED(status)) << "killed by a signal, not a clean exit:\n" << err;
-    EXPECT_EQ(WEXITSTATUS(status), 130) << err;
+    const ProcessResult r =
+        run_process({cli_.string(), "bake", scene.string(), "-o", out.string(), "--report",
+                     report_file.string()},
+                    kTimeout, std::chrono::milliseconds(300));
+    ASSERT_FALSE(r.timed_out) << "clusterbake did not stop after SIGINT";
+    const std::string& err = r.err;
+    ASSERT_EQ(r.signal, 0) << "killed by a signal, not a clean exit:\n" << err;
+    EXPECT_EQ(r.exit_code, 130) << err;
     EXPECT_TRUE(contains(err, "interrupted")) << err;
     EXPECT_FALSE(fs::exists(out)) << "output left behind by an interrupted bake";
     EXPECT_FALSE(fs::exists(report_file));

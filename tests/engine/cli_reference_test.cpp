@@ -3,12 +3,7 @@
 // excluded probe), determinism over --threads and --seed, Ctrl-C, and the shared Cornell box
 // with its light set by --emission. Every test works in its own temporary directory whose name
 // contains a space.
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <array>
 #include <chrono>
@@ -19,7 +14,6 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "cli_fixture.h"
@@ -37,6 +31,7 @@ using testing::ProcessResult;
 using testing::contains;
 using testing::describe;
 using testing::read_text;
+using testing::run_process;
 
 // Every run here takes well under a second; only a hang trips this.
 constexpr std::chrono::seconds kTimeout{60};
@@ -266,39 +261,14 @@ TEST_F(CliReference, CtrlCExits130AndLeavesNoOutput) {
     ASSERT_NO_FATAL_FAILURE(small_scene(scene, Vec3f(1.0f)));
     const fs::path probes = write_probes("p.csv", "0,0,0,0,1,0\n");
     const fs::path out = path("interrupted.csv");
-    const fs::path err_file = path("stderr.txt");
-    std::vector<std::string> args{cli_.string(),  "reference",    scene.string(),
-                                  "--probes",     probes.string(), "--probes-out",
-                                  out.string(),   "--spp",         "1073741824"};
-    std::vector<char*> argv;
-    for (std::string& s : args) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_file.c_str(),
-                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = -1;
-    const int spawned = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    ASSERT_EQ(spawned, 0) << "posix_spawn " << args[0];
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    ASSERT_EQ(::kill(pid, SIGINT), 0);
-    int status = 0;
-    const auto deadline = std::chrono::steady_clock::now() + kTimeout;
-    pid_t done = 0;
-    while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 &&
-           std::chrono::steady_clock::now() < deadline)
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    if (done == 0) {
-        ::kill(pid, SIGKILL);
-        ::waitpid(pid, &status, 0);
-        FAIL() << "clusterbake did not stop after SIGINT";
-    }
-    const std::string err = read_text(err_file);
-    ASSERT_TRUE(WIFEXITED(status)) << "killed by a signal, not a clean exit:\n" << err;
-    EXPECT_EQ(WEXITSTATUS(status), 130) << err;
+    const ProcessResult r =
+        run_process({cli_.string(), "reference", scene.string(), "--probes", probes.string(),
+                     "--probes-out", out.string(), "--spp", "1073741824"},
+                    kTimeout, std::chrono::milliseconds(300));
+    ASSERT_FALSE(r.timed_out) << "clusterbake did not stop after SIGINT";
+    const std::string& err = r.err;
+    ASSERT_EQ(r.signal, 0) << "killed by a signal, not a clean exit:\n" << err;
+    EXPECT_EQ(r.exit_code, 130) << err;
     EXPECT_TRUE(contains(err, "interrupted")) << err;
     EXPECT_FALSE(fs::exists(out)) << "output left behind by an interrupted run";
 }

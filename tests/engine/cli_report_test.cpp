@@ -25,8 +25,8 @@ using testing::contains;
 using testing::describe;
 using testing::read_text;
 
-// The small run takes a second or two; only a hang trips this.
-constexpr std::chrono::seconds kTimeout{300};  // only catches a hang (ASan runs take ~70 s)
+// The small run takes a few seconds (about 70 under ASan); only a hang trips this.
+constexpr std::chrono::seconds kTimeout{300};
 
 std::vector<std::string> split(const std::string& text, char separator) {
     std::vector<std::string> out;

@@ -34,7 +34,8 @@ bool drain(int fd, std::string& text) {
 
 }  // namespace
 
-ProcessResult run_process(const std::vector<std::string>& argv, std::chrono::milliseconds timeout) {
+ProcessResult run_process(const std::vector<std::string>& argv, std::chrono::milliseconds timeout,
+                          std::chrono::milliseconds interrupt_after) {
     ProcessResult result;
     if (argv.empty()) {
         result.err = "run_process: empty argv";
@@ -101,17 +102,30 @@ ProcessResult run_process(const std::vector<std::string>& argv, std::chrono::mil
 
     // Both pipes are read together: reading one to its end first would deadlock once the child
     // fills the other pipe's buffer (64 KiB on Linux).
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    const auto start = std::chrono::steady_clock::now();
+    const auto deadline = start + timeout;
+    bool interrupt_due = !exec_failed && interrupt_after.count() > 0;
     while (out_pipe[0] >= 0 || err_pipe[0] >= 0) {
-        const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-            deadline - std::chrono::steady_clock::now());
+        const auto now = std::chrono::steady_clock::now();
+        const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now);
         if (left.count() <= 0) {
             ::kill(-pid, SIGKILL);
             result.timed_out = true;
             break;
         }
+        long long wait_ms = std::min<long long>(left.count(), 1000);
+        if (interrupt_due) {
+            const auto until = std::chrono::duration_cast<std::chrono::milliseconds>(
+                start + interrupt_after - now);
+            if (until.count() <= 0) {
+                ::kill(pid, SIGINT);
+                interrupt_due = false;
+            } else {
+                wait_ms = std::min<long long>(wait_ms, until.count());
+            }
+        }
         pollfd fds[2] = {{out_pipe[0], POLLIN, 0}, {err_pipe[0], POLLIN, 0}};
-        const int ready = ::poll(fds, 2, int(std::min<long long>(left.count(), 1000)));
+        const int ready = ::poll(fds, 2, int(wait_ms));
         if (ready < 0 && errno != EINTR) {
             ::kill(-pid, SIGKILL);
             result.err += std::string("run_process: poll: ") + std::strerror(errno);
@@ -138,7 +152,8 @@ ProcessResult run_process(const std::vector<std::string>& argv, std::chrono::mil
     } else if (WIFEXITED(status)) {
         result.exit_code = WEXITSTATUS(status);
     } else if (WIFSIGNALED(status)) {
-        result.exit_code = 128 + WTERMSIG(status);
+        result.signal = WTERMSIG(status);
+        result.exit_code = 128 + result.signal;
     }
     return result;
 }

@@ -15,14 +15,17 @@ struct ProcessResult {
     // be started at all.
     int exit_code = -1;
     bool timed_out = false;  // killed with SIGKILL after the timeout (exit_code is then 128 + 9)
+    int signal = 0;          // the signal the child died from; 0 when it exited by itself
     std::string out;         // everything the child wrote to stdout
     std::string err;         // everything the child wrote to stderr
 };
 
 // argv[0] is the program's path (not searched in PATH). Blocks until the child exits or the
 // timeout passes; in the latter case the child and everything it started (it runs in its own
-// process group) are killed, and the child is reaped before returning.
+// process group) are killed, and the child is reaped before returning. A positive
+// `interrupt_after` sends the child SIGINT that long after its start (a Ctrl-C test).
 ProcessResult run_process(const std::vector<std::string>& argv,
-                          std::chrono::milliseconds timeout = std::chrono::seconds(60));
+                          std::chrono::milliseconds timeout = std::chrono::seconds(60),
+                          std::chrono::milliseconds interrupt_after = std::chrono::milliseconds(0));
 
 }  // namespace clusterbake::testing
