@@ -7,14 +7,7 @@
 #include <string>
 #include <vector>
 
-// stb_easy_font defines everything static in the header; we use only _print and _width.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-function"
-#pragma GCC diagnostic ignored "-Wshadow"
-#pragma GCC diagnostic ignored "-Wsign-compare"
-#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
-#include <stb_easy_font.h>
-#pragma GCC diagnostic pop
+#include "easy_font.h"
 
 namespace clusterbake {
 namespace {

@@ -10,16 +10,9 @@
 #include <tbb/parallel_for.h>
 
 #include "clusterbake/check.h"
+#include "easy_font.h"
 #include "rasterizer.h"
 
-// stb_easy_font defines everything static in the header; we use only _print and _spacing.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-function"
-#pragma GCC diagnostic ignored "-Wshadow"
-#pragma GCC diagnostic ignored "-Wsign-compare"
-#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
-#include <stb_easy_font.h>
-#pragma GCC diagnostic pop
 
 namespace clusterbake {
 

@@ -48,6 +48,7 @@
 #include "clusterbake/scene_generators.h"
 #include "clusterbake/sky.h"
 #include "clusterbake/two_sided.h"
+#include "raw_embree_ray.h"
 
 using namespace clusterbake;
 
@@ -106,21 +107,6 @@ private:
     mutable std::atomic<uint64_t> nanoseconds_{0}, segments_{0}, calls_{0};
 };
 
-void fill_ray(RTCRay& ray, const ShadowSegment& s) {
-    ray.org_x = s.origin.x;
-    ray.org_y = s.origin.y;
-    ray.org_z = s.origin.z;
-    ray.dir_x = s.target.x - s.origin.x;
-    ray.dir_y = s.target.y - s.origin.y;
-    ray.dir_z = s.target.z - s.origin.z;
-    ray.tnear = 1e-4f;
-    ray.tfar = 1.0f - 1e-4f;
-    ray.time = 0.0f;
-    ray.mask = 0xFFFFFFFFu;
-    ray.id = 0;
-    ray.flags = 0;
-}
-
 double time_raw1(RTCScene scene, const std::vector<ShadowSegment>& segments, size_t& visible) {
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
@@ -128,7 +114,7 @@ double time_raw1(RTCScene scene, const std::vector<ShadowSegment>& segments, siz
     const double start = now_seconds();
     for (const ShadowSegment& s : segments) {
         RTCRay ray;
-        fill_ray(ray, s);
+        testing::fill_raw_ray(ray, s);
         rtcOccluded1(scene, &context, &ray);
         visible += ray.tfar >= 0.0f;
     }

@@ -34,6 +34,7 @@
 #include "clusterbake/embree_visibility.h"
 #include "clusterbake/gltf_import.h"
 #include "clusterbake/scene_generators.h"
+#include "raw_embree_ray.h"
 
 using namespace clusterbake;
 
@@ -132,18 +133,7 @@ double time_raw(RTCScene scene, const std::vector<ShadowSegment>& segments, size
             for (size_t i = first; i < end; ++i) {
                 const ShadowSegment& s = segments[i];
                 RTCRay ray;
-                ray.org_x = s.origin.x;
-                ray.org_y = s.origin.y;
-                ray.org_z = s.origin.z;
-                ray.dir_x = s.target.x - s.origin.x;
-                ray.dir_y = s.target.y - s.origin.y;
-                ray.dir_z = s.target.z - s.origin.z;
-                ray.tnear = 1e-4f;
-                ray.tfar = 1.0f - 1e-4f;
-                ray.time = 0.0f;
-                ray.mask = 0xFFFFFFFFu;
-                ray.id = 0;
-                ray.flags = 0;
+                testing::fill_raw_ray(ray, s);
                 rtcOccluded1(scene, &context, &ray);
                 out[i] = ray.tfar >= 0.0f ? 1 : 0;
             }
