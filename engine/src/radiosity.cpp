@@ -6,6 +6,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <optional>
+#include <span>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -14,6 +16,7 @@
 #include "clusterbake/direct_light.h"
 #include "clusterbake/form_factor.h"
 #include "clusterbake/sampling.h"
+#include "link_evaluator.h"
 
 namespace clusterbake {
 namespace {
@@ -34,21 +37,6 @@ constexpr double kMinReceiverWeight = 0.25;
 // at most this factor; beyond it the links are too far off for a rescale to be trusted.
 constexpr float kMaxNormalisation = 1.5f;
 
-// A link gathers light at `receiver` from `sender`. For two surfaces, `coefficient` is the form
-// factor F_rs times visibility (H_r += coefficient * B_s). Where a cluster takes part, it is the
-// visibility alone, and the transport is directional and re-evaluated every sweep.
-// [t_lower, t_upper] bound the transport coefficient (F times V) anywhere on the receiver: the
-// form factor's range (for two surfaces over the receiver's sample points, for cluster links
-// the conservative bounds of form_factor.h) times the visibility interval ([1, 1] when every
-// sample segment got through, else [0, 1]). The oracle and the error estimate use them with the
-// sender's B bounds.
-struct Link {
-    uint32_t sender;
-    float coefficient;
-    float t_lower;
-    float t_upper;
-};
-
 // Light that a receiving cluster passes down to its surfaces: an intensity (W/sr) leaving a
 // point. Each surface below weighs it by its own cosine and distance.
 struct PendingLight {
@@ -65,8 +53,7 @@ public:
         : scene_(scene), tree_(tree), settings_(settings), progress_(progress),
           elements_(scene, tree),
           direct_light_(scene, settings.sky, settings.visibility, settings.sky_samples),
-          pattern_(triangle_samples(settings.form_factor_samples)),
-          dense_pattern_(triangle_samples(4 * settings.form_factor_samples)),
+          evaluator_(elements_, settings.visibility, settings.form_factor_samples),
           start_(Clock::now()) {}
 
     Expected<RadiositySolution> run() {
@@ -200,152 +187,6 @@ private:
         return elements_.is_cluster(e) || elements_.area(e) * 0.25f >= min_area_;
     }
 
-    NormalCone cone(uint32_t e) const {
-        if (elements_.is_cluster(e)) return tree_.cone[e];
-        return NormalCone{elements_.normal(e), 1.0f};
-    }
-
-    // Bounds on the form factor from anywhere on r to all of s (form_factor.h).
-    FormFactorBounds form_factor_range(uint32_t r, uint32_t s) const {
-        if (elements_.is_surface(r)) {
-            const auto& c = elements_.corners(r);
-            return form_factor_bounds(Triangle{c[0], c[1], c[2]}, elements_.bounds(s), cone(s),
-                                      elements_.area(s));
-        }
-        return form_factor_bounds(elements_.bounds(r), cone(r), elements_.bounds(s), cone(s),
-                                  elements_.area(s));
-    }
-
-    // The squared distance between the boxes of two elements (0 when they touch or overlap).
-    double box_gap_squared(uint32_t r, uint32_t s) const {
-        const Bounds3f a = elements_.bounds(r), b = elements_.bounds(s);
-        double gap2 = 0.0;
-        for (int k = 0; k < 3; ++k) {
-            const double g = std::max({0.0, double(b.lower[k]) - a.upper[k],
-                                       double(a.lower[k]) - b.upper[k]});
-            gap2 += g * g;
-        }
-        return gap2;
-    }
-
-    bool near(uint32_t r, uint32_t s) const {
-        const double size =
-            std::max(length(elements_.bounds(r).extent()), length(elements_.bounds(s).extent()));
-        return box_gap_squared(r, s) < size * size;
-    }
-
-    // Surface to surface: F_rs from the analytic point-to-triangle form factor averaged over
-    // the receiver's sample points, times the visibility of each point (one shadow segment from
-    // it to the matching point of the same pattern on s, all of a link's segments in one
-    // batch). Near elements (gap below their size) take 4 x the points, since the kernel varies
-    // fastest there (and is singular along a shared edge).
-    Link surface_link(uint32_t r, uint32_t s) {
-        const std::vector<TriangleSample>& pattern = near(r, s) ? dense_pattern_ : pattern_;
-        const auto& rc = elements_.corners(r);
-        const auto& sc = elements_.corners(s);
-        const Vec3f n = elements_.normal(r);
-        const Triangle receiver{rc[0], rc[1], rc[2]}, sender{sc[0], sc[1], sc[2]};
-        std::vector<double>& kernel = kernel_;
-        kernel.resize(pattern.size());
-        segments_.clear();
-        for (size_t k = 0; k < pattern.size(); ++k) {
-            const TriangleSample& w = pattern[k];
-            const Vec3f x = receiver.point(w.w0, w.w1, w.w2);
-            kernel[k] = point_to_triangle_form_factor(x, n, sc[0], sc[1], sc[2], Sidedness::kOneSided);
-            if (kernel[k] > 0.0)
-                segments_.push_back({x, sender.point(w.w0, w.w1, w.w2), elements_.triangle(r),
-                                     elements_.triangle(s)});
-        }
-        const std::span<const uint8_t> visible = trace();
-        double sum = 0.0, lo = INFINITY, hi = 0.0;
-        size_t traced = 0;
-        bool all_visible = true;
-        for (size_t k = 0; k < pattern.size(); ++k) {
-            double value = 0.0;
-            if (kernel[k] > 0.0) {
-                if (visible[traced++]) value = kernel[k];
-                else all_visible = false;
-            }
-            sum += pattern[k].weight * value;
-            lo = std::min(lo, kernel[k]);
-            hi = std::max(hi, kernel[k]);
-        }
-        // Samples prove no occlusion either way: visibility is [1, 1] only when every sample
-        // saw the sender, else [0, 1].
-        return Link{s, float(sum), all_visible ? float(lo) : 0.0f, float(hi)};
-    }
-
-    // Points on the surfaces of element e for cluster visibility: a surface's pattern points,
-    // or the centroids of up to `count` of a cluster's triangles, evenly spread over its range.
-    void surface_points(uint32_t e, size_t count, std::vector<std::pair<Vec3f, uint32_t>>& out) const {
-        out.clear();
-        if (elements_.is_surface(e)) {
-            const auto& c = elements_.corners(e);
-            const Triangle t{c[0], c[1], c[2]};
-            for (size_t k = 0; k < count && k < pattern_.size(); ++k)
-                out.push_back({t.point(pattern_[k].w0, pattern_[k].w1, pattern_[k].w2),
-                               elements_.triangle(e)});
-            return;
-        }
-        const ClusterNode& node = tree_.nodes[e];
-        const size_t n = std::min<size_t>(count, node.triangle_count);
-        for (size_t k = 0; k < n; ++k) {
-            const uint32_t t = tree_.triangle_order[node.first_triangle +
-                                                    (2 * k + 1) * node.triangle_count / (2 * n)];
-            out.push_back({(scene_.p0[t] + scene_.p1[t] + scene_.p2[t]) * (1.0f / 3.0f), t});
-        }
-    }
-
-    // A link involving a cluster: the fraction of 16 segments between surface points of the two
-    // sides that are unoccluded (1 without a Visibility backend), and its transport bounds.
-    Link cluster_link(uint32_t r, uint32_t s) {
-        float v = 1.0f;
-        if (settings_.visibility) {
-            constexpr size_t kSegments = 16;
-            std::vector<std::pair<Vec3f, uint32_t>>& from = from_points_;
-            std::vector<std::pair<Vec3f, uint32_t>>& to = to_points_;
-            surface_points(r, kSegments, from);
-            surface_points(s, kSegments, to);
-            segments_.clear();
-            for (size_t k = 0; k < kSegments && !from.empty() && !to.empty(); ++k) {
-                const auto& a = from[k % from.size()];
-                const auto& b = to[(k * 7 + 3) % to.size()];  // pair points of different rank
-                // Only pairs that can exchange light count: each in front of the other's
-                // (one-sided) surface. Besides saving rays, this matters for walls built back
-                // to back: a segment from the back of one would start on the far side of the
-                // coincident other (segment ends skip coincident geometry, visibility.h) and
-                // carry light through the wall.
-                const Vec3f d = b.first - a.first;
-                if (dot(d, scene_.normal[a.second]) <= 0.0f || dot(d, scene_.normal[b.second]) >= 0.0f)
-                    continue;
-                segments_.push_back({a.first, b.first, a.second, b.second});
-            }
-            const std::span<const uint8_t> visible = trace();
-            size_t seen = 0;
-            for (uint8_t x : visible) seen += x;
-            // No pair facing each other: most likely no exchange; 0 keeps the link (carrying
-            // nothing) for the oracle to refine if its bounds say it may matter.
-            v = visible.empty() ? 0.0f : float(seen) / float(visible.size());
-        }
-        // The fraction v is taken as the transmittance (as Sillion's extinction estimate is),
-        // so the bounds are the form factor's times v; except when no segment got through,
-        // where light may still pass between the samples: [0, 1] then, so such a link is
-        // refined rather than dropped while it could carry much.
-        const FormFactorBounds f = form_factor_range(r, s);
-        if (v == 0.0f) return Link{s, v, 0.0f, float(f.upper)};
-        return Link{s, v, float(f.lower * v), float(f.upper * v)};
-    }
-
-    // Sends segments_ to the Visibility backend (everything visible without one).
-    std::span<const uint8_t> trace() {
-        visible_.assign(segments_.size(), 1);
-        if (settings_.visibility && !segments_.empty()) {
-            settings_.visibility->visible(segments_, visible_);
-            stats_.shadow_rays += segments_.size();
-        }
-        return visible_;
-    }
-
     double largest_radiosity() const {
         return std::max(double(max_component(b_upper_[0])), 1e-30);
     }
@@ -387,48 +228,97 @@ private:
         return weight * transport_gap(l) > threshold;
     }
 
-    // Refines the link r <- s recursively and stores the links that remain. Returns how many
-    // links were split.
-    size_t refine_link(uint32_t r, uint32_t s) {
-        // Refinement can run for seconds: poll for cancellation and the time limit every few
-        // thousand links. Once cancelled, stop creating links (the result is discarded).
-        if (cancelled_ || (++links_examined_ % 4096 == 0 && progress_ && progress_->cancelled())) {
-            cancelled_ = true;
+    // Refinement, breadth first: all pairs of a level are evaluated in parallel batches (the
+    // costly part: form factors and shadow rays, reading the hierarchy only), then kept or split
+    // one by one in order, which subdivides elements and yields the next level's pairs. So the
+    // links, and the bake, are the same for any thread count.
+    size_t refine_pairs(std::vector<ElementPair> pairs) {
+        size_t split = 0;
+        std::vector<std::optional<Link>> links;
+        std::vector<ElementPair> next;
+        while (!pairs.empty() && !cancelled_) {
+            evaluate(pairs, links);
+            next.clear();
+            for (size_t i = 0; i < pairs.size() && !poll_cancelled(); ++i)
+                if (links[i]) split += keep_or_split(pairs[i].receiver, *links[i], next);
+            pairs.swap(next);
+        }
+        return split;
+    }
+
+    void evaluate(const std::vector<ElementPair>& pairs, std::vector<std::optional<Link>>& links) {
+        constexpr size_t kPairsPerBatch = 64;
+        links.assign(pairs.size(), std::nullopt);
+        std::atomic<uint64_t> segments{0};
+        std::atomic<bool> cancelled{false};
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, pairs.size(), kPairsPerBatch),
+                          [&](const tbb::blocked_range<size_t>& range) {
+                              if (cancelled.load(std::memory_order_relaxed)) return;
+                              if (progress_ && progress_->cancelled()) {
+                                  cancelled = true;
+                                  return;
+                              }
+                              segments += evaluator_.evaluate(
+                                  std::span(pairs).subspan(range.begin(), range.size()),
+                                  std::span(links).subspan(range.begin(), range.size()));
+                          });
+        stats_.shadow_rays += segments;
+        if (cancelled) cancelled_ = true;
+    }
+
+    // Refinement can run for seconds: polls for cancellation and the time limit every few
+    // thousand links. Once cancelled, no more links are made (the result is discarded).
+    bool poll_cancelled() {
+        if (++links_examined_ % 4096 == 0) {
+            if (progress_ && progress_->cancelled()) cancelled_ = true;
+            out_of_time();
+        }
+        return cancelled_;
+    }
+
+    // Queues the link r <- s for evaluation. A cluster's self-link becomes the links between all
+    // pairs of its children at once (a planar surface does not see itself). Returns how many
+    // self-links were split.
+    size_t enqueue(uint32_t r, uint32_t s, std::vector<ElementPair>& pairs) const {
+        if (r != s) {
+            pairs.push_back({r, s});
             return 0;
         }
-        if (links_examined_ % 4096 == 0) out_of_time();
-        if (r == s) {
-            // A planar surface does not see itself; a cluster's self-link becomes the links
-            // between all pairs of its children.
-            if (elements_.is_surface(r)) return 0;
-            size_t split = 1;
-            const uint32_t c[2] = {elements_.child(r, 0), elements_.child(r, 1)};
-            for (uint32_t a : c)
-                for (uint32_t b : c) split += refine_link(a, b);
-            return split;
-        }
-        const bool both_surfaces = elements_.is_surface(r) && elements_.is_surface(s);
-        if (both_surfaces && facing_away(r, s)) return 0;
-        return keep_or_split(r, both_surfaces ? surface_link(r, s) : cluster_link(r, s));
+        if (elements_.is_surface(r)) return 0;
+        size_t split = 1;
+        const uint32_t c[2] = {elements_.child(r, 0), elements_.child(r, 1)};
+        for (uint32_t a : c)
+            for (uint32_t b : c) split += enqueue(a, b, pairs);
+        return split;
     }
 
     // The first links: the root's self-link, or (InitialLinking::kQuadratic) every pair of input
     // triangles, each then refined as the oracle asks.
     size_t initial_links(uint32_t root) {
-        if (settings_.initial_linking == RadiositySettings::InitialLinking::kRootSelfLink)
-            return refine_link(root, root);
+        std::vector<ElementPair> pairs;
+        if (settings_.initial_linking == RadiositySettings::InitialLinking::kRootSelfLink) {
+            const size_t split = enqueue(root, root, pairs);
+            return split + refine_pairs(std::move(pairs));
+        }
+        // In slices of rows, so that the pairs of a large scene never all wait at once.
+        constexpr size_t kPairsPerSlice = size_t(1) << 20;
         size_t split = 0;
         const uint32_t n = uint32_t(scene_.triangle_count());
-        for (uint32_t a = 0; a < n && !cancelled_; ++a)
+        for (uint32_t a = 0; a < n && !cancelled_; ++a) {
             for (uint32_t b = 0; b < n; ++b)
                 if (a != b)
-                    split += refine_link(elements_.element_of_triangle(a),
-                                         elements_.element_of_triangle(b));
+                    pairs.push_back({elements_.element_of_triangle(a), elements_.element_of_triangle(b)});
+            if (pairs.size() >= kPairsPerSlice || a + 1 == n) {
+                split += refine_pairs(std::move(pairs));
+                pairs.clear();
+            }
+        }
         return split;
     }
 
-    // Keeps the link, or splits it if the oracle asks and a side can split.
-    size_t keep_or_split(uint32_t r, const Link& link) {
+    // Keeps the link, or splits it if the oracle asks and a side can split, queueing the
+    // children's links in `pairs`.
+    size_t keep_or_split(uint32_t r, const Link& link, std::vector<ElementPair>& pairs) {
         const uint32_t s = link.sender;
         const bool both_surfaces = elements_.is_surface(r) && elements_.is_surface(s);
         // A cluster's oriented-point transfer is only an approximation at a distance: however
@@ -453,20 +343,9 @@ private:
         size_t split = 1;
         for (uint32_t k = 0; k < count; ++k) {
             const uint32_t c = elements_.child(side, k);
-            split += split_receiver ? refine_link(c, s) : refine_link(r, c);
+            split += split_receiver ? enqueue(c, s, pairs) : enqueue(r, c, pairs);
         }
         return split;
-    }
-
-    // Two planar triangles whose planes put each wholly behind the other: no light either way.
-    bool facing_away(uint32_t r, uint32_t s) const {
-        const Vec3f nr = elements_.normal(r), ns = elements_.normal(s);
-        const auto& rc = elements_.corners(r);
-        const auto& sc = elements_.corners(s);
-        bool s_in_front = false, r_in_front = false;
-        for (const Vec3f& p : sc) s_in_front |= dot(p - rc[0], nr) > 0.0f;
-        for (const Vec3f& p : rc) r_in_front |= dot(p - sc[0], ns) > 0.0f;
-        return !s_in_front || !r_in_front;
     }
 
     // Makes sure a surface element has its 4 children; returns the child count.
@@ -487,15 +366,13 @@ private:
             for (const Link& l : links_[r]) old.push_back({r, l});
         for (auto& list : links_) list.clear();
         size_t split = 0;
+        std::vector<ElementPair> pairs;
         for (const auto& [r, l] : old) {
-            if (cancelled_ || (++links_examined_ % 4096 == 0 && progress_ && progress_->cancelled())) {
-                cancelled_ = true;
-                return split;
-            }
-            if (links_examined_ % 4096 == 0) out_of_time();
-            split += keep_or_split(r, l);
+            if (poll_cancelled()) return split;
+            split += keep_or_split(r, l, pairs);
         }
-        return split;
+        std::vector<std::pair<uint32_t, Link>>().swap(old);
+        return split + refine_pairs(std::move(pairs));
     }
 
     // Splits leaves across which the punctual light changes by more than the threshold (a
@@ -810,8 +687,7 @@ private:
     const Progress* progress_;
     ElementHierarchy elements_;
     DirectLight direct_light_;
-    const std::vector<TriangleSample> pattern_;        // sample points of surface links
-    const std::vector<TriangleSample> dense_pattern_;  // the same, 4 x denser, for near pairs
+    LinkEvaluator evaluator_;
     // Per element id.
     std::vector<Vec3f> radiosity_, irradiance_;
     std::vector<Vec3f> b_lower_, b_upper_;  // bounds of B over the leaves below
@@ -828,10 +704,6 @@ private:
     std::vector<Vec3f> change_;             // leaves: the change of B in the last sweep
     std::vector<std::vector<Link>> links_;  // by receiver element
     std::vector<PendingLight> pending_;
-    std::vector<ShadowSegment> segments_;  // one link's shadow rays
-    std::vector<double> kernel_;           // one link's point form factors
-    std::vector<std::pair<Vec3f, uint32_t>> from_points_, to_points_;  // cluster link ends
-    std::vector<uint8_t> visible_;
     float min_area_ = 0.0f;
     double sweep_change_ = 0.0;
     double scale_ = 1.0;  // refinement_scale() of the current round

@@ -85,10 +85,11 @@ protected:
             bake_twice(scene, "threads 1", {"--threads", "1", "--eps", "0.1"});
         const std::vector<uint8_t> two =
             bake_twice(scene, "threads 2", {"--threads", "2", "--eps", "0.1"});
-        // --threads 1 against --threads 2: the solve's refinement and Gauss-Seidel are
-        // single-threaded, the direct light is TBB-parallel with per-element results and the
-        // cluster build does not depend on the thread count (cluster_build.h), so these match
-        // too (measured: byte-identical for both samples, also at the default eps).
+        // --threads 1 against --threads 2: refinement evaluates links in parallel batches but
+        // decides in order, each link's value depending only on its pair (link_evaluator.h);
+        // Gauss-Seidel is single-threaded, the direct light is TBB-parallel with per-element
+        // results and the cluster build does not depend on the thread count (cluster_build.h),
+        // so these match too (measured: byte-identical for both samples).
         EXPECT_TRUE(one == two) << name << ": --threads 1 and --threads 2 differ";
     }
 };

@@ -1,0 +1,210 @@
+#include "link_evaluator.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace clusterbake {
+
+namespace {
+// Segments between the surfaces of a cluster link (paper 3.2: a handful of rays estimates the
+// transmittance between two clusters).
+constexpr size_t kClusterSegments = 16;
+}  // namespace
+
+LinkEvaluator::LinkEvaluator(const ElementHierarchy& elements, const Visibility* visibility,
+                             int samples)
+    : elements_(elements), scene_(elements.scene()), tree_(elements.tree()),
+      visibility_(visibility), pattern_(triangle_samples(samples)),
+      dense_pattern_(triangle_samples(4 * samples)) {}
+
+size_t LinkEvaluator::evaluate(std::span<const ElementPair> pairs,
+                               std::span<std::optional<Link>> out) const {
+    std::vector<PairWork> work(pairs.size());
+    std::vector<double> kernels;
+    std::vector<ShadowSegment> segments;
+    std::vector<SurfacePoint> from, to;
+    // First every pair's segments, then one trace for the batch, then the links.
+    for (size_t i = 0; i < pairs.size(); ++i) {
+        const auto [r, s] = pairs[i];
+        PairWork& w = work[i];
+        w.first_segment = uint32_t(segments.size());
+        if (elements_.is_surface(r) && elements_.is_surface(s)) {
+            if (facing_away(r, s)) {
+                w.kind = PairWork::Kind::kFacingAway;
+            } else {
+                w.kind = PairWork::Kind::kSurfaces;
+                surface_segments(r, s, w, kernels, segments);
+            }
+        } else {
+            w.kind = PairWork::Kind::kCluster;
+            if (visibility_) cluster_segments(r, s, from, to, segments);
+        }
+        w.segment_count = uint32_t(segments.size()) - w.first_segment;
+    }
+    std::vector<uint8_t> visible(segments.size(), 1);
+    if (visibility_ && !segments.empty()) visibility_->visible(segments, visible);
+    for (size_t i = 0; i < pairs.size(); ++i) {
+        const PairWork& w = work[i];
+        const std::span<const uint8_t> seen(visible.data() + w.first_segment, w.segment_count);
+        switch (w.kind) {
+            case PairWork::Kind::kFacingAway: out[i].reset(); break;
+            case PairWork::Kind::kSurfaces:
+                out[i] = surface_link(pairs[i].sender, w, kernels, seen);
+                break;
+            case PairWork::Kind::kCluster:
+                out[i] = cluster_link(pairs[i].receiver, pairs[i].sender, seen);
+                break;
+        }
+    }
+    return visibility_ ? segments.size() : 0;
+}
+
+// Two planar triangles whose planes put each wholly behind the other: no light either way.
+bool LinkEvaluator::facing_away(uint32_t r, uint32_t s) const {
+    const Vec3f nr = elements_.normal(r), ns = elements_.normal(s);
+    const auto& rc = elements_.corners(r);
+    const auto& sc = elements_.corners(s);
+    bool s_in_front = false, r_in_front = false;
+    for (const Vec3f& p : sc) s_in_front |= dot(p - rc[0], nr) > 0.0f;
+    for (const Vec3f& p : rc) r_in_front |= dot(p - sc[0], ns) > 0.0f;
+    return !s_in_front || !r_in_front;
+}
+
+// The gap between the boxes of two elements is below the larger one's size.
+bool LinkEvaluator::near(uint32_t r, uint32_t s) const {
+    const Bounds3f a = elements_.bounds(r), b = elements_.bounds(s);
+    const double size = std::max(length(a.extent()), length(b.extent()));
+    double gap2 = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        const double g =
+            std::max({0.0, double(b.lower[k]) - a.upper[k], double(a.lower[k]) - b.upper[k]});
+        gap2 += g * g;
+    }
+    return gap2 < size * size;
+}
+
+NormalCone LinkEvaluator::cone(uint32_t e) const {
+    if (elements_.is_cluster(e)) return tree_.cone[e];
+    return NormalCone{elements_.normal(e), 1.0f};
+}
+
+FormFactorBounds LinkEvaluator::form_factor_range(uint32_t r, uint32_t s) const {
+    if (elements_.is_surface(r)) {
+        const auto& c = elements_.corners(r);
+        return form_factor_bounds(Triangle{c[0], c[1], c[2]}, elements_.bounds(s), cone(s),
+                                  elements_.area(s));
+    }
+    return form_factor_bounds(elements_.bounds(r), cone(r), elements_.bounds(s), cone(s),
+                              elements_.area(s));
+}
+
+// Surface to surface: the analytic point-to-triangle form factor at each of the receiver's
+// sample points, and one shadow segment from each point that sees the sender to the matching
+// point of the same pattern on it. Near elements (gap below their size) take 4 x the points,
+// since the kernel varies fastest there (and is singular along a shared edge).
+void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
+                                     std::vector<double>& kernels,
+                                     std::vector<ShadowSegment>& segments) const {
+    work.pattern = near(r, s) ? &dense_pattern_ : &pattern_;
+    work.first_kernel = uint32_t(kernels.size());
+    const auto& rc = elements_.corners(r);
+    const auto& sc = elements_.corners(s);
+    const Vec3f n = elements_.normal(r);
+    const Triangle receiver{rc[0], rc[1], rc[2]}, sender{sc[0], sc[1], sc[2]};
+    for (const TriangleSample& w : *work.pattern) {
+        const Vec3f x = receiver.point(w.w0, w.w1, w.w2);
+        const double kernel =
+            point_to_triangle_form_factor(x, n, sc[0], sc[1], sc[2], Sidedness::kOneSided);
+        kernels.push_back(kernel);
+        if (kernel > 0.0)
+            segments.push_back({x, sender.point(w.w0, w.w1, w.w2), elements_.triangle(r),
+                                elements_.triangle(s)});
+    }
+}
+
+// F_rs: the kernel averaged over the receiver's points, each times its point's visibility.
+Link LinkEvaluator::surface_link(uint32_t s, const PairWork& work, std::span<const double> kernels,
+                                 std::span<const uint8_t> visible) const {
+    const std::vector<TriangleSample>& pattern = *work.pattern;
+    double sum = 0.0, lo = INFINITY, hi = 0.0;
+    size_t traced = 0;
+    bool all_visible = true;
+    for (size_t k = 0; k < pattern.size(); ++k) {
+        const double kernel = kernels[work.first_kernel + k];
+        double value = 0.0;
+        if (kernel > 0.0) {
+            if (visible[traced++]) value = kernel;
+            else all_visible = false;
+        }
+        sum += pattern[k].weight * value;
+        lo = std::min(lo, kernel);
+        hi = std::max(hi, kernel);
+    }
+    // Samples prove no occlusion either way: visibility is [1, 1] only when every sample saw
+    // the sender, else [0, 1].
+    return Link{s, float(sum), all_visible ? float(lo) : 0.0f, float(hi)};
+}
+
+// Points on the surfaces of element e for cluster visibility: a surface's pattern points, or
+// the centroids of up to `count` of a cluster's triangles, evenly spread over its range.
+void LinkEvaluator::surface_points(uint32_t e, size_t count, std::vector<SurfacePoint>& out) const {
+    out.clear();
+    if (elements_.is_surface(e)) {
+        const auto& c = elements_.corners(e);
+        const Triangle t{c[0], c[1], c[2]};
+        for (size_t k = 0; k < count && k < pattern_.size(); ++k)
+            out.push_back({t.point(pattern_[k].w0, pattern_[k].w1, pattern_[k].w2),
+                           elements_.triangle(e)});
+        return;
+    }
+    const ClusterNode& node = tree_.nodes[e];
+    const size_t n = std::min<size_t>(count, node.triangle_count);
+    for (size_t k = 0; k < n; ++k) {
+        const uint32_t t =
+            tree_.triangle_order[node.first_triangle + (2 * k + 1) * node.triangle_count / (2 * n)];
+        out.push_back({(scene_.p0[t] + scene_.p1[t] + scene_.p2[t]) * (1.0f / 3.0f), t});
+    }
+}
+
+// A link involving a cluster: up to kClusterSegments segments between surface points of the
+// two sides.
+void LinkEvaluator::cluster_segments(uint32_t r, uint32_t s, std::vector<SurfacePoint>& from,
+                                     std::vector<SurfacePoint>& to,
+                                     std::vector<ShadowSegment>& segments) const {
+    surface_points(r, kClusterSegments, from);
+    surface_points(s, kClusterSegments, to);
+    for (size_t k = 0; k < kClusterSegments && !from.empty() && !to.empty(); ++k) {
+        const SurfacePoint& a = from[k % from.size()];
+        const SurfacePoint& b = to[(k * 7 + 3) % to.size()];  // pair points of different rank
+        // Only pairs that can exchange light count: each in front of the other's (one-sided)
+        // surface. Besides saving rays, this matters for walls built back to back: a segment
+        // from the back of one would start on the far side of the coincident other (segment
+        // ends skip coincident geometry, visibility.h) and carry light through the wall.
+        const Vec3f d = b.first - a.first;
+        if (dot(d, scene_.normal[a.second]) <= 0.0f || dot(d, scene_.normal[b.second]) >= 0.0f)
+            continue;
+        segments.push_back({a.first, b.first, a.second, b.second});
+    }
+}
+
+// The fraction of the cluster segments that are unoccluded (1 without a Visibility backend),
+// and the link's transport bounds.
+Link LinkEvaluator::cluster_link(uint32_t r, uint32_t s, std::span<const uint8_t> visible) const {
+    float v = 1.0f;
+    if (visibility_) {
+        size_t seen = 0;
+        for (uint8_t x : visible) seen += x;
+        // No pair facing each other: most likely no exchange; 0 keeps the link (carrying
+        // nothing) for the oracle to refine if its bounds say it may matter.
+        v = visible.empty() ? 0.0f : float(seen) / float(visible.size());
+    }
+    // The fraction v is taken as the transmittance (as Sillion's extinction estimate is), so
+    // the bounds are the form factor's times v; except when no segment got through, where
+    // light may still pass between the samples: [0, 1] then, so such a link is refined rather
+    // than dropped while it could carry much.
+    const FormFactorBounds f = form_factor_range(r, s);
+    if (v == 0.0f) return Link{s, v, 0.0f, float(f.upper)};
+    return Link{s, v, float(f.lower * v), float(f.upper * v)};
+}
+
+}  // namespace clusterbake
