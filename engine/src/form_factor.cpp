@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "clusterbake/check.h"
+#include "fast_atan2.h"
 
 namespace clusterbake {
 namespace {
@@ -23,9 +24,10 @@ constexpr double kDegenerate = 1e-12;
 // The angle between two non-zero vectors, accurate near 0 and pi (unlike acos of the dot).
 double angle_between(Vec3d a, Vec3d b) { return std::atan2(length(cross(a, b)), dot(a, b)); }
 
-// Lambert's contour sum  sum_i gamma_i (n . m_i)  for the polygon v[0, count) seen from p, with
-// m_i = (R_i x R_i+1) / |R_i x R_i+1|, R_i = v_i - p. Its absolute value divided by 2 pi is the
-// form factor when the whole polygon is in front of p (cos_x >= 0 everywhere).
+// Lambert's contour sum  sum_i gamma_i (n . m_i)  for the polygon with vertices p + r[0, count)
+// seen from p, with m_i = (r_i x r_i+1) / |r_i x r_i+1|; length[i] = |r_i|. Its absolute value
+// divided by 2 pi is the form factor when the whole polygon is in front of p (cos_x >= 0
+// everywhere).
 //
 // When p lies on the polygon's plane, the terms of edges collinear with p and of vertices at p are
 // undefined; they take their limit as the eye moves from p along `approach` (a unit vector off
@@ -36,19 +38,22 @@ double angle_between(Vec3d a, Vec3d b) { return std::atan2(length(cross(a, b)), 
 //   - p inside an edge (a, b) (R_a, R_b opposite): (R_a - eps t) x (R_b - eps t)
 //     = eps t x (R_a - R_b), so gamma = pi and m = unit(t x (R_a - R_b));
 //   - p on the edge's line outside the edge: gamma -> 0, the term vanishes.
-double lambert_sum(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d approach, double scale) {
+double lambert_sum(Vec3d n, const Vec3d* r, const double* length_of, int count, Vec3d approach,
+                   double scale) {
     const double zero_length = kDegenerate * scale;
     double sum = 0.0;
     for (int i = 0; i < count; ++i) {
-        Vec3d ra = v[i] - p, rb = v[i + 1 == count ? 0 : i + 1] - p;
-        const bool a_at_p = length(ra) <= zero_length, b_at_p = length(rb) <= zero_length;
+        const int j = i + 1 == count ? 0 : i + 1;
+        Vec3d ra = r[i], rb = r[j];
+        double la = length_of[i], lb = length_of[j];
+        const bool a_at_p = la <= zero_length, b_at_p = lb <= zero_length;
         if (a_at_p && b_at_p) continue;  // an edge of length ~0 through p: no angle
-        if (a_at_p) ra = -approach;
-        if (b_at_p) rb = -approach;
+        if (a_at_p) ra = -approach, la = 1.0;
+        if (b_at_p) rb = -approach, lb = 1.0;
         const Vec3d c = cross(ra, rb);
         const double s = length(c), d = dot(ra, rb);
-        if (s > kDegenerate * length(ra) * length(rb)) {
-            sum += std::atan2(s, d) * dot(n, c) / s;
+        if (s > kDegenerate * la * lb) {
+            sum += fast_atan2(s, d) * dot(n, c) / s;
             continue;
         }
         if (d >= 0.0) continue;  // p on the edge's line, outside the edge: gamma = 0
@@ -60,16 +65,17 @@ double lambert_sum(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d approach, 
 }
 
 // The form factor from (p, n) to the convex planar polygon v[0, count) with front normal
-// `plane_normal` (any length, non-zero). `scratch` must hold count + 1 vertices.
+// `plane_normal` (any length, non-zero). `scratch` and `lengths` must hold count + 1 entries.
 double polygon_form_factor(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d plane_normal,
-                           Sidedness sides, Vec3d* scratch) {
+                           Sidedness sides, Vec3d* scratch, double* lengths) {
     n = normalize(n);
     const Vec3d pn = normalize(plane_normal);
     if (count < 3 || dot(n, n) == 0.0 || dot(pn, pn) == 0.0) return 0.0;
 
-    double scale = 0.0;
-    for (int i = 0; i < count; ++i) scale = std::max(scale, length(v[i] - p));
-    if (scale == 0.0) return 0.0;
+    double scale2 = 0.0;
+    for (int i = 0; i < count; ++i) scale2 = std::max(scale2, dot(v[i] - p, v[i] - p));
+    if (scale2 == 0.0) return 0.0;
+    const double scale = std::sqrt(scale2);
 
     // Which side of the polygon's plane the point is on.
     const double height = dot(pn, p - v[0]);
@@ -86,13 +92,14 @@ double polygon_form_factor(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d pl
     if (on_plane && tangent_length <= kDegenerate) return 0.0;
     const Vec3d approach = tangent_length > 0.0 ? tangent * (1.0 / tangent_length) : Vec3d{};
 
-    // Sutherland-Hodgman clip against the receiver's front half-space n . (y - p) >= 0.
-    // Signed distances within the degenerate tolerance count as on the plane (kept).
+    // Sutherland-Hodgman clip against the receiver's front half-space n . (y - p) >= 0, in
+    // coordinates relative to p. Signed distances within the degenerate tolerance count as on
+    // the plane (kept).
     int clipped = 0;
     bool any_front = false;
     for (int i = 0; i < count; ++i) {
-        const Vec3d a = v[i], b = v[i + 1 == count ? 0 : i + 1];
-        double sa = dot(n, a - p), sb = dot(n, b - p);
+        const Vec3d a = v[i] - p, b = v[i + 1 == count ? 0 : i + 1] - p;
+        double sa = dot(n, a), sb = dot(n, b);
         if (std::abs(sa) <= kDegenerate * scale) sa = 0.0;
         if (std::abs(sb) <= kDegenerate * scale) sb = 0.0;
         any_front = any_front || sa > 0.0;
@@ -103,14 +110,16 @@ double polygon_form_factor(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d pl
     // Nothing strictly in front: the polygon is behind the tangent plane or lies in it.
     if (!any_front || clipped < 3) return 0.0;
 
-    const double f = std::abs(lambert_sum(p, n, scratch, clipped, approach, scale)) / (2.0 * kPi);
+    for (int i = 0; i < clipped; ++i) lengths[i] = length(scratch[i]);
+    const double f = std::abs(lambert_sum(n, scratch, lengths, clipped, approach, scale)) / (2.0 * kPi);
     return std::clamp(f, 0.0, 1.0);
 }
 
 double triangle_form_factor(Vec3d p, Vec3d n, Vec3d a, Vec3d b, Vec3d c, Sidedness sides) {
     const Vec3d v[3] = {a, b, c};
     Vec3d scratch[4];
-    return polygon_form_factor(p, n, v, 3, cross(b - a, c - a), sides, scratch);
+    double lengths[4];
+    return polygon_form_factor(p, n, v, 3, cross(b - a, c - a), sides, scratch, lengths);
 }
 
 }  // namespace
@@ -126,6 +135,7 @@ double point_to_polygon_form_factor(Vec3f point, Vec3f normal, std::span<const V
     const int count = int(polygon.size());
     if (count < 3) return 0.0;
     std::vector<Vec3d> vertices, scratch(polygon.size() + 1);
+    std::vector<double> lengths(polygon.size() + 1);
     vertices.reserve(polygon.size());
     for (Vec3f p : polygon) vertices.push_back(to_double(p));
     // Newell's normal: exact for planar polygons, robust to collinear leading vertices.
@@ -133,7 +143,7 @@ double point_to_polygon_form_factor(Vec3f point, Vec3f normal, std::span<const V
     for (size_t i = 0; i < vertices.size(); ++i)
         newell = newell + cross(vertices[i], vertices[(i + 1) % vertices.size()]);
     return polygon_form_factor(to_double(point), to_double(normal), vertices.data(), count, newell,
-                               sender, scratch.data());
+                               sender, scratch.data(), lengths.data());
 }
 
 double element_form_factor(const Triangle& receiver, const Triangle& sender,
