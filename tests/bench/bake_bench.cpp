@@ -17,14 +17,15 @@
 //      scenes run in increasing size, so it is that run's).
 //   c) scaling at the default eps on make_architectural_scene(n, 1), n = 10k, 30k, 100k (and 1M
 //      with CLUSTERBAKE_BENCH_1M=1), lit by its ceiling lights (no sky); goal: the growth
-//      t(100k) / t(10k) no worse than n log n's ratio.
+//      t(100k) / t(10k), and t(1M) / t(10k), no worse than n log n's ratio.
 //   d) the gas station of ../shared under Sky::constant({1,1,1}) (skipped when absent).
 //
 //   build-bench/bake_bench [--eps X] [--scenes DIR]
 // --eps overrides RadiositySettings::eps for every bake (default: the solver's default, 0.002;
 // the figures below were measured when it was 0.01).
-// Measured on a loaded 2-core machine: at the default eps the 10k scene alone took 87 s, so the
-// default run does NOT fit in 5 minutes; --eps 0.1 is the quick run.
+// Measured on a loaded 2-core machine, before refinement ran in parallel: at the default eps the
+// 10k scene alone took 87 s, so the default run does NOT fit in 5 minutes; --eps 0.1 is the
+// quick run.
 #include <embree3/rtcore.h>
 #include <sys/resource.h>
 
@@ -344,16 +345,20 @@ int main(int argc, char** argv) {
     std::printf("\n== c) scaling, make_architectural_scene(n, seed 1), ceiling lights, no sky\n");
     print_solve_header();
     for (const auto& [name, r] : results) print_solve_row(name, r);
+    // The growth from the 10k room to each larger one (the 1M one with CLUSTERBAKE_BENCH_1M=1).
     const BakeResult& small = results[0].second;
-    const BakeResult& large = results[2].second;
-    const double n0 = double(small.triangles), n1 = double(large.triangles);
-    const double growth = large.total / small.total;
-    const double nlogn = (n1 * std::log(n1)) / (n0 * std::log(n0));
-    std::printf("growth t(100k)/t(10k) = %.2f (total bake), solve only %.2f; n log n ratio %.2f, "
-                "n ratio %.2f\n",
-                growth, large.solve / small.solve, nlogn, n1 / n0);
-    std::printf("GOAL growth no worse than n log n: %.2f <= %.2f: %s\n", growth, nlogn,
-                growth <= nlogn ? "met" : "NOT MET");
+    for (size_t i = 2; i < results.size(); ++i) {
+        const BakeResult& large = results[i].second;
+        const double n0 = double(small.triangles), n1 = double(large.triangles);
+        const double growth = large.total / small.total;
+        const double nlogn = (n1 * std::log(n1)) / (n0 * std::log(n0));
+        const char* label = results[i].first.c_str() + std::strlen("architectural ");
+        std::printf("growth t(%s)/t(10k) = %.2f (total bake), solve only %.2f; n log n ratio %.2f, "
+                    "n ratio %.2f\n",
+                    label, growth, large.solve / small.solve, nlogn, n1 / n0);
+        std::printf("GOAL growth no worse than n log n: %.2f <= %.2f: %s\n", growth, nlogn,
+                    growth <= nlogn ? "met" : "NOT MET");
+    }
 
     // d) the gas station.
     const std::string gas = scenes_dir + "/gas_station/GasStation.gltf";

@@ -46,7 +46,9 @@
 // box at rho 0.999 converges in 10 sweeps, 0.9999 in 36; a closed sphere at 0.9999 in 15.
 //
 // Scope: one-sided surfaces only (front = CCW); two_sided.h makes twins of double-sided ones
-// before the solve. Refinement and solve are single-threaded; the direct light is TBB-parallel.
+// before the solve. Threads: refinement evaluates each level's links in parallel (form factors
+// and shadow rays, link_evaluator.h) and decides them in order; the direct light is TBB-parallel;
+// the Gauss-Seidel sweeps are single-threaded. The result does not depend on the thread count.
 #pragma once
 
 #include <cstdint>
