@@ -62,6 +62,8 @@ public:
         const uint32_t root = 0;
         for (int round = 0; round < settings_.max_refine_rounds; ++round) {
             ++stats_.refine_rounds;
+            round_ = round;
+            level_ = 0;
             if (progress_) progress_->report("refine", double(round) / settings_.max_refine_rounds);
             scale_ = refinement_scale();
             size_t refined = round == 0 ? initial_links(root) : refine_all();
@@ -237,6 +239,11 @@ private:
         std::vector<std::optional<Link>> links;
         std::vector<ElementPair> next;
         while (!pairs.empty() && !cancelled_) {
+            // How many levels a round takes is not known ahead: each one moves the bar half
+            // of the way to the round's end, so a long round still shows progress.
+            if (progress_)
+                progress_->report("refine", (round_ + 1 - std::ldexp(1.0, -++level_)) /
+                                                settings_.max_refine_rounds);
             evaluate(pairs, links);
             next.clear();
             for (size_t i = 0; i < pairs.size() && !poll_cancelled(); ++i)
@@ -707,6 +714,8 @@ private:
     float min_area_ = 0.0f;
     double sweep_change_ = 0.0;
     double scale_ = 1.0;  // refinement_scale() of the current round
+    int round_ = 0;       // the current refine <-> solve round
+    int level_ = 0;       // link levels evaluated in this round (for progress)
     size_t links_examined_ = 0;
     bool cancelled_ = false;
     bool cut_short_ = false;

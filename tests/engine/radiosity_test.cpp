@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <string_view>
+#include <vector>
 
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/embree_visibility.h"
@@ -329,6 +332,30 @@ TEST(Radiosity, CancellationStopsTheSolve) {
     Expected<RadiositySolution> solution = solve_radiosity(scene, *tree, {}, &progress);
     ASSERT_FALSE(solution);
     EXPECT_EQ(solution.status().code(), StatusCode::kCancelled);
+}
+
+TEST(Radiosity, RefinementReportsProgressWithinARound) {
+    // A round's link levels each move the "refine" fraction on, so that a long first round
+    // (minutes on the gas station) does not sit at 0%; fractions never go back.
+    const Scene scene = closed_box(4, 0.5f, 1.0f);
+    std::vector<double> fractions;
+    Progress progress([&](std::string_view stage, double fraction) {
+        if (stage == "refine") fractions.push_back(fraction);
+    });
+    RadiositySettings settings;
+    settings.eps = 0.05;
+    Expected<ClusterTree> built = build_cluster_tree(scene);
+    ASSERT_TRUE(built);
+    Expected<RadiositySolution> solution = solve_radiosity(scene, *built, settings, &progress);
+    ASSERT_TRUE(solution) << solution.status().to_string();
+    ASSERT_FALSE(fractions.empty());
+    EXPECT_TRUE(std::is_sorted(fractions.begin(), fractions.end()));
+    const double first_round_end = 1.0 / settings.max_refine_rounds;
+    const size_t within_first = size_t(std::count_if(
+        fractions.begin(), fractions.end(),
+        [&](double f) { return f > 0.0 && f < first_round_end; }));
+    EXPECT_GE(within_first, 3u) << "the first round's levels report no progress";
+    EXPECT_LE(fractions.back(), 1.0);
 }
 
 TEST(Radiosity, NoLightIsRefusedBeforeAnyWork) {
