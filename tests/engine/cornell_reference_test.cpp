@@ -93,9 +93,10 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
                 "%.4f), largest %.3f; %zu links, %zu elements\n",
                 used, rms, raw_rms, noise_rms, worst, solution->stats.links,
                 solution->stats.elements);
-    // The solver issue's bound. Measured 0.0455 (0.0496 before removing the reference's noise):
-    // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 20% low), at a
-    // probe 1 mm above the floor and inside the short block's coincident faces.
+    // The solver issue's bound. Measured 0.0458 (0.0499 before removing the reference's noise):
+    // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 15-20% low, from
+    // the energy normalisation, see radiosity.h), at a probe 1 mm above the floor and inside the
+    // short block's coincident faces.
     EXPECT_LE(rms, 0.05);
 }
 

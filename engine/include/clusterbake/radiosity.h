@@ -38,7 +38,16 @@
 // than its hemisphere, which keeps stiff scenes stable, and a closed furnace comes out exact
 // (B = E / (1 - rho) to 4e-4 at rho 0.9999). The cost: the rescale is per leaf, so where coarse
 // links from surfaces that never carry light (black walls) over-cover a leaf, it takes a little
-// from the leaf's real light too (0.6% of the emitted power with black walls, measured).
+// from the leaf's real light too (0.6% of the emitted power with black walls, measured). Worst
+// in the shared Cornell box's 1 cm gap between lamp and ceiling: a ceiling leaf there has own
+// links covering 0.997 of its hemisphere (to the lamp) and inherits 0.02 to 0.17 more from its
+// ancestors' links (to walls the lamp hides from it), so the rescale takes up to 15% of the
+// lamp's light, and the gap's inter-reflection (amplification 3.4) makes it 15-20% dark.
+// Taking over-coverage from the inherited links first fixes the gap (within 3%) and brings the
+// black-wall balance to 0.1%, but was measured to raise the Cornell box's RMS error from 0.046
+// to 0.052 at the default eps: it uncovers a 3% surplus elsewhere, which shrinks with the
+// minimum element area (likely elements that straddle the lamp's edge and spread the gap's
+// radiosity into the room), and which the dark gap was hiding.
 //
 // Stiff convergence: after each Gauss-Seidel sweep an ambient term (Cohen et al. 1988) adds the
 // light still under way, estimated from the sweep's change (radiosity.cpp, ambient_term), and a
