@@ -7,8 +7,8 @@
 
 namespace clusterbake {
 
-// atan2(y, x) for y >= 0 (an angle in [0, pi]), with (y, x) != (0, 0). Relative error within
-// 2.5e-16 of std::atan2 (tested in fast_atan2_test.cpp). The octant reduction brings the
+// atan2(y, x) for y >= 0 (an angle in [0, pi]); 0 for (0, 0), as std::atan2(+0, +0). Relative
+// error 2.8e-16 against std::atan2 at worst (fast_atan2_test.cpp). The octant reduction brings the
 // argument to |t| <= tan(pi/8); there atan(t) = t + t^3 Q(t^2), Q of degree 10 a Chebyshev fit
 // to (atan(t) - t) / t^3 computed at 40 digits (mpmath.chebyfit), with a relative error of
 // 1.1e-16 in double evaluation.
@@ -23,6 +23,7 @@ inline double fast_atan2(double y, double x) {
     // Selects rather than branches: the octants of a bake's angles are hard to predict.
     const bool steep = y > ax;  // past pi/4 from the x axis: use pi/2 - atan(ax / y)
     const double num = steep ? ax : y, den = steep ? y : ax;
+    if (!(den > 0.0)) return 0.0;  // both zero (a zero-length vector's angle)
     const bool upper = num > kTanPiOver8 * den;  // atan(t) = pi/4 + atan((t - 1) / (t + 1))
     const double t = (upper ? num - den : num) / (upper ? num + den : den);
     // Q(u) by Estrin's scheme: a shorter dependency chain than Horner's.

@@ -22,7 +22,7 @@ constexpr double kPi = std::numbers::pi;
 constexpr double kDegenerate = 1e-12;
 
 // The angle between two non-zero vectors, accurate near 0 and pi (unlike acos of the dot).
-double angle_between(Vec3d a, Vec3d b) { return std::atan2(length(cross(a, b)), dot(a, b)); }
+double angle_between(Vec3d a, Vec3d b) { return fast_atan2(length(cross(a, b)), dot(a, b)); }
 
 // Lambert's contour sum  sum_i gamma_i (n . m_i)  for the polygon with vertices p + r[0, count)
 // seen from p, with m_i = (r_i x r_i+1) / |r_i x r_i+1|; length[i] = |r_i|. Its absolute value

@@ -36,6 +36,7 @@ TEST(FastAtan2, MatchesLibmToDoublePrecision) {
 TEST(FastAtan2, AxesAndDiagonals) {
     constexpr double kPi = 3.14159265358979323846;
     EXPECT_EQ(fast_atan2(0.0, 1.0), 0.0);
+    EXPECT_EQ(fast_atan2(0.0, 0.0), 0.0);  // a zero vector's angle, as std::atan2(+0, +0)
     EXPECT_NEAR(fast_atan2(0.0, -1.0), kPi, 1e-15);
     EXPECT_NEAR(fast_atan2(1.0, 0.0), kPi / 2, 1e-15);
     EXPECT_NEAR(fast_atan2(1.0, 1.0), kPi / 4, 1e-15);
