@@ -39,7 +39,7 @@ constexpr std::string_view kUsageHead =
     "usage: clusterbake report SCENE --out DIR [--eps-list A,B,...] [--probes N]\n"
     "                          [--reference-spp N] [--seed S] [--emission NAME=R,G,B]...\n"
     "                          [--emission-scale R,G,B] [--sky R,G,B] [--sky-exr FILE]\n"
-    "                          [--no-stability] [--quiet]\n"
+    "                          [--methods M,...] [--no-stability] [--quiet]\n"
     "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
     "  --out             the directory for error_vs_time.csv, error_vs_time.png and report.md\n"
     "                    (created if missing; those three files are replaced)\n"
@@ -51,7 +51,9 @@ constexpr std::string_view kUsageHead =
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
     "                    own curve traces 16, 64, 256, 1024 and 4096 paths (those at most a\n"
     "                    quarter of this)\n"
-    "  --seed            random seed of the probes and the reference (default 1)\n";
+    "  --seed            random seed of the probes and the reference (default 1)\n"
+    "  --methods         the methods to bake, from the list above (default all); e.g. error\n"
+    "                    alone on a large scene\n";
 constexpr std::string_view kUsageTail =
     "  --no-stability    leave out report.md's stability section (closed box and sphere\n"
     "                    furnaces at rho 0.9 to 0.9999, a few seconds)\n"
@@ -67,6 +69,7 @@ struct Options {
     std::string scene;
     std::string out_dir;
     std::vector<double> eps_list{0.1, 0.03, 0.01};
+    std::vector<std::string> methods;  // names from kMethods; empty: all
     int probes = 200;
     // 1024 left 7% RMS noise on the Cornell box of ../shared (heavy-tailed: paths that find
     // the lamp's bright gap), which swamps a 5% solver error; 4096 halves it.
@@ -76,64 +79,6 @@ struct Options {
     bool stability = true;
     bool quiet = false;
 };
-
-Expected<std::vector<double>> parse_eps_list(const std::string& text) {
-    std::vector<double> list;
-    size_t start = 0;
-    while (true) {
-        const size_t comma = text.find(',', start);
-        const std::string item =
-            text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-        Expected<double> x = parse_number(item, "--eps-list", 0.0, 1.0, /*lo_open=*/true);
-        if (!x) return x.status();
-        list.push_back(*x);
-        if (comma == std::string::npos) break;
-        start = comma + 1;
-    }
-    return list;
-}
-
-Expected<Options> parse(Args& args) {
-    Options o;
-    while (!args.done()) {
-        const std::string arg = args.next();
-        Status option_error;
-        if (parse_scene_option(arg, args, o.scene_options, option_error)) {
-            if (!option_error) return option_error;
-        } else if (arg == "--quiet") {
-            o.quiet = true;
-        } else if (arg == "--no-stability") {
-            o.stability = false;
-        } else if (arg == "--out" || arg == "--eps-list" || arg == "--probes" ||
-                   arg == "--reference-spp" || arg == "--seed") {
-            Expected<std::string> v = args.value_of(arg);
-            if (!v) return v.status();
-            if (arg == "--out") o.out_dir = *v;
-            if (arg == "--eps-list") {
-                Expected<std::vector<double>> list = parse_eps_list(*v);
-                if (!list) return list.status();
-                o.eps_list = std::move(*list);
-            }
-            Status parsed;
-            if (arg == "--probes") parsed = assign(parse_integer(*v, arg, 1, 1000000), o.probes);
-            if (arg == "--reference-spp")
-                parsed = assign(parse_integer(*v, arg, 2, 1 << 30), o.reference_spp);
-            if (arg == "--seed") parsed = assign(parse_integer(*v, arg, 0, kMaxSeed), o.seed);
-            if (!parsed) return parsed;
-        } else if (Status s = accept_scene_argument(arg, o.scene); !s) {
-            return s;
-        }
-    }
-    if (o.scene.empty()) return Status(StatusCode::kInvalidInput, "no SCENE given");
-    if (o.out_dir.empty()) return Status(StatusCode::kInvalidInput, "no --out DIR given");
-    return o;
-}
-
-
-double seconds_since(std::chrono::steady_clock::time_point start) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
 
 // A method line: the solver settings it changes from the product's defaults.
 struct Method {
@@ -166,6 +111,93 @@ const Method kMethods[] = {
      RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
      RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kQuadratic},
 };
+
+Expected<std::vector<std::string>> parse_methods(const std::string& text) {
+    std::vector<std::string> list;
+    size_t start = 0;
+    while (true) {
+        const size_t comma = text.find(',', start);
+        const std::string item =
+            text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+        const bool known = std::any_of(std::begin(kMethods), std::end(kMethods),
+                                       [&](const Method& m) { return item == m.name; });
+        if (!known)
+            return Status(StatusCode::kInvalidInput,
+                          "--methods: unknown method '" + item +
+                              "' (error, bf, isotropic, jacobi, quadratic)");
+        list.push_back(item);
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+    }
+    return list;
+}
+
+bool selected(const Options& o, const Method& m) {
+    return o.methods.empty() || std::find(o.methods.begin(), o.methods.end(), m.name) != o.methods.end();
+}
+
+Expected<std::vector<double>> parse_eps_list(const std::string& text) {
+    std::vector<double> list;
+    size_t start = 0;
+    while (true) {
+        const size_t comma = text.find(',', start);
+        const std::string item =
+            text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+        Expected<double> x = parse_number(item, "--eps-list", 0.0, 1.0, /*lo_open=*/true);
+        if (!x) return x.status();
+        list.push_back(*x);
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+    }
+    return list;
+}
+
+Expected<Options> parse(Args& args) {
+    Options o;
+    while (!args.done()) {
+        const std::string arg = args.next();
+        Status option_error;
+        if (parse_scene_option(arg, args, o.scene_options, option_error)) {
+            if (!option_error) return option_error;
+        } else if (arg == "--quiet") {
+            o.quiet = true;
+        } else if (arg == "--no-stability") {
+            o.stability = false;
+        } else if (arg == "--out" || arg == "--eps-list" || arg == "--probes" ||
+                   arg == "--reference-spp" || arg == "--seed" || arg == "--methods") {
+            Expected<std::string> v = args.value_of(arg);
+            if (!v) return v.status();
+            if (arg == "--out") o.out_dir = *v;
+            if (arg == "--eps-list") {
+                Expected<std::vector<double>> list = parse_eps_list(*v);
+                if (!list) return list.status();
+                o.eps_list = std::move(*list);
+            }
+            if (arg == "--methods") {
+                Expected<std::vector<std::string>> list = parse_methods(*v);
+                if (!list) return list.status();
+                o.methods = std::move(*list);
+            }
+            Status parsed;
+            if (arg == "--probes") parsed = assign(parse_integer(*v, arg, 1, 1000000), o.probes);
+            if (arg == "--reference-spp")
+                parsed = assign(parse_integer(*v, arg, 2, 1 << 30), o.reference_spp);
+            if (arg == "--seed") parsed = assign(parse_integer(*v, arg, 0, kMaxSeed), o.seed);
+            if (!parsed) return parsed;
+        } else if (Status s = accept_scene_argument(arg, o.scene); !s) {
+            return s;
+        }
+    }
+    if (o.scene.empty()) return Status(StatusCode::kInvalidInput, "no SCENE given");
+    if (o.out_dir.empty()) return Status(StatusCode::kInvalidInput, "no --out DIR given");
+    return o;
+}
+
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 
 // One row of the CSV; links and elements are -1 (written empty) for the reference rows.
 struct Row {
@@ -497,7 +529,8 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
     md << "- Methods, each at eps ";
     for (size_t i = 0; i < o.eps_list.size(); ++i) md << (i ? ", " : "") << number(o.eps_list[i]);
     md << ":\n";
-    for (const Method& m : kMethods) md << "  - `" << m.name << "`: " << m.what << "\n";
+    for (const Method& m : kMethods)
+        if (selected(o, m)) md << "  - `" << m.name << "`: " << m.what << "\n";
     md << "  - `reference_spp_N`: the path tracer at N paths per probe (another seed) against "
           "the full reference.\n";
     md << "- Probes: " << o.probes << " uniform by area (seed " << o.seed << "), " << excluded
@@ -596,6 +629,7 @@ int run_report(Args& args, int argc, char** argv) {
     };
     std::vector<std::string> skipped;
     for (const Method& method : kMethods) {
+        if (!selected(o, method)) continue;
         if (method.linking == RadiositySettings::InitialLinking::kQuadratic &&
             two_sided.scene.triangle_count() > RadiositySettings::kMaxQuadraticTriangles) {
             skipped.push_back(std::string("`") + method.name + "`: the scene has " +

@@ -76,6 +76,8 @@ TEST_F(CliReportTest, UsageErrors) {
                        "--reference-spp");
     expect_usage_error({"report", scene.string(), "--out", out, "--seed", "x"}, kUsage, "--seed");
     expect_usage_error({"report", scene.string(), "--out", out, "--bogus"}, kUsage, "--bogus");
+    expect_usage_error({"report", scene.string(), "--out", out, "--methods", "error,fast"}, kUsage,
+                       "unknown method 'fast'");
     expect_usage_error({"report", scene.string(), "--out", out, "--emission", "Nope"}, kUsage,
                        "--emission");
     EXPECT_FALSE(fs::exists(out));
@@ -165,6 +167,28 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
                              "| sphere (128 triangles) | 0.9999 |"})
         EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
     EXPECT_FALSE(contains(md, "| NO |")) << md;
+}
+
+TEST_F(CliReportTest, MethodsSelectTheBakes) {
+    fs::path scene;
+    ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
+    const fs::path out = path("methods out");
+    const ProcessResult r =
+        run({"report", scene.string(), "--eps-list", "0.3", "--probes", "20", "--reference-spp",
+             "64", "--methods", "jacobi,error", "--no-stability", "--quiet", "--out", out.string()});
+    ASSERT_EQ(r.exit_code, 0) << describe(r);
+    std::map<std::string, int> per_method;
+    for (const std::string& line : split(read_text(out / "error_vs_time.csv"), '\n'))
+        if (!line.empty()) ++per_method[split(line, ',')[0]];
+    // The header, the two methods at one eps (in the report's own order), the reference curve.
+    EXPECT_EQ(per_method.size(), 4u);
+    EXPECT_EQ(per_method["error"], 1);
+    EXPECT_EQ(per_method["jacobi"], 1);
+    EXPECT_EQ(per_method["reference_spp_16"], 1);
+    const std::string md = read_text(out / "report.md");
+    EXPECT_TRUE(contains(md, "| jacobi |")) << md;
+    for (const char* absent : {"| bf |", "| isotropic |", "| quadratic |", "BF refinement"})
+        EXPECT_FALSE(contains(md, absent)) << absent << "\n" << md;
 }
 
 }  // namespace
