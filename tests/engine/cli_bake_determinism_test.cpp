@@ -157,9 +157,12 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
         const bool coarse = file.find("GasStation") != std::string::npos ||
                             file.find("tea_set") != std::string::npos ||
                             file.find("subpass_scene_opaque") != std::string::npos;
-        // The three big scenes take minutes even at eps 0.2 (the subpass opaque scene, 19k
-        // triangles under the sky: 172 s at eps 0.05, 70 s at 0.3): only when asked for.
-        if (coarse && !std::getenv("CLUSTERBAKE_SLOW_TESTS")) {
+        // Two big scenes take minutes even at eps 0.2 (the subpass opaque scene, 19k triangles
+        // under the sky: 172 s at eps 0.05, 70 s at 0.3, before refinement ran in parallel):
+        // only when asked for. The tea set (touching and nested objects) bakes at eps 0.2 in
+        // 44 s (release build, 2 cores), so it always runs.
+        const bool slow = coarse && file.find("tea_set") == std::string::npos;
+        if (slow && !std::getenv("CLUSTERBAKE_SLOW_TESTS")) {
             std::printf("  %s: skipped (set CLUSTERBAKE_SLOW_TESTS=1 to bake it)\n", file.c_str());
             continue;
         }
