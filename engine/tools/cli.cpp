@@ -88,16 +88,24 @@ Expected<long long> parse_integer(std::string_view text, std::string_view what, 
     return value;
 }
 
-Expected<std::vector<int>> parse_int_list(std::string_view text, std::string_view what, int lo,
-                                          int hi) {
-    std::vector<int> values;
+std::vector<std::string_view> split_commas(std::string_view text) {
+    std::vector<std::string_view> items;
     size_t start = 0;
     while (start <= text.size()) {
         const size_t comma = std::min(text.find(',', start), text.size());
-        Expected<long long> v = parse_integer(text.substr(start, comma - start), what, lo, hi);
+        items.push_back(text.substr(start, comma - start));
+        start = comma + 1;
+    }
+    return items;
+}
+
+Expected<std::vector<int>> parse_int_list(std::string_view text, std::string_view what, int lo,
+                                          int hi) {
+    std::vector<int> values;
+    for (std::string_view item : split_commas(text)) {
+        Expected<long long> v = parse_integer(item, what, lo, hi);
         if (!v) return v.status();
         values.push_back(int(*v));
-        start = comma + 1;
     }
     return values;
 }

@@ -60,6 +60,9 @@ Expected<unsigned> parse_threads(std::string_view text);
 
 Expected<long long> parse_integer(std::string_view text, std::string_view what, long long lo,
                                   long long hi);
+// The items of a comma-separated list, empty ones included ("a,,b" has three; "" has one), for
+// each list option's parser to judge.
+std::vector<std::string_view> split_commas(std::string_view text);
 Expected<std::vector<int>> parse_int_list(std::string_view text, std::string_view what, int lo,
                                           int hi);
 

@@ -114,20 +114,16 @@ const Method kMethods[] = {
 
 Expected<std::vector<std::string>> parse_methods(const std::string& text) {
     std::vector<std::string> list;
-    size_t start = 0;
-    while (true) {
-        const size_t comma = text.find(',', start);
-        const std::string item =
-            text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    for (std::string_view item : split_commas(text)) {
         const bool known = std::any_of(std::begin(kMethods), std::end(kMethods),
                                        [&](const Method& m) { return item == m.name; });
-        if (!known)
+        if (!known) {
+            std::string names;
+            for (const Method& m : kMethods) names += (names.empty() ? "" : ", ") + std::string(m.name);
             return Status(StatusCode::kInvalidInput,
-                          "--methods: unknown method '" + item +
-                              "' (error, bf, isotropic, jacobi, quadratic)");
-        list.push_back(item);
-        if (comma == std::string::npos) break;
-        start = comma + 1;
+                          "--methods: unknown method '" + std::string(item) + "' (" + names + ")");
+        }
+        list.emplace_back(item);
     }
     return list;
 }
@@ -138,16 +134,10 @@ bool selected(const Options& o, const Method& m) {
 
 Expected<std::vector<double>> parse_eps_list(const std::string& text) {
     std::vector<double> list;
-    size_t start = 0;
-    while (true) {
-        const size_t comma = text.find(',', start);
-        const std::string item =
-            text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    for (std::string_view item : split_commas(text)) {
         Expected<double> x = parse_number(item, "--eps-list", 0.0, 1.0, /*lo_open=*/true);
         if (!x) return x.status();
         list.push_back(*x);
-        if (comma == std::string::npos) break;
-        start = comma + 1;
     }
     return list;
 }
@@ -242,9 +232,7 @@ Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
     Bake out;
     out.seconds = seconds_since(start);
     out.stats = solution->stats;
-    std::vector<Vec3f> triangle_h(scene.triangle_count());
-    for (uint32_t t = 0; t < triangle_h.size(); ++t) triangle_h[t] = solution->triangle_irradiance(t);
-    const std::vector<uint32_t> sides = output_sides(two_sided, triangle_h);
+    const std::vector<uint32_t> sides = output_sides(two_sided, solution->triangle_irradiances());
     if (probes.empty()) probes = place(sides);
     // The probes' values are part of the answer, so their final gather counts in the time.
     const auto gather_start = std::chrono::steady_clock::now();
