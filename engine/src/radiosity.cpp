@@ -754,6 +754,12 @@ Vec3f RadiositySolution::triangle_irradiance(uint32_t triangle) const {
     return irradiance[elements.element_of_triangle(triangle)];
 }
 
+std::vector<Vec3f> RadiositySolution::triangle_irradiances() const {
+    std::vector<Vec3f> h(elements.scene().triangle_count());
+    for (uint32_t t = 0; t < h.size(); ++t) h[t] = triangle_irradiance(t);
+    return h;
+}
+
 Expected<RadiositySolution> solve_radiosity(const Scene& scene, const ClusterTree& tree,
                                             const RadiositySettings& settings,
                                             const Progress* progress) {

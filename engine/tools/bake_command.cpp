@@ -416,10 +416,7 @@ int run_bake(Args& args) {
     Expected<std::vector<uint8_t>> original = read_file(o.scene);
     if (!original) return failed(original.status());
     const bool radiance = o.output == ExportOptions::Output::kRadiance;
-    std::vector<Vec3f> solver_irradiance(solver_scene.triangle_count());
-    for (uint32_t t = 0; t < solver_irradiance.size(); ++t)
-        solver_irradiance[t] = solution->triangle_irradiance(t);
-    const std::vector<uint32_t> sides = output_sides(two_sided, solver_irradiance);
+    const std::vector<uint32_t> sides = output_sides(two_sided, solution->triangle_irradiances());
     std::vector<uint32_t> output_element(sides.size());
     for (uint32_t t = 0; t < sides.size(); ++t)
         output_element[t] = solution->elements.element_of_triangle(sides[t]);

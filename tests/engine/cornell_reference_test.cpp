@@ -48,9 +48,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
 
     // Probes uniform by area over the input triangles, each on the side the bake outputs (the
     // lit one: the inside of the box, the outside of the blocks).
-    std::vector<Vec3f> triangle_h(two_sided.scene.triangle_count());
-    for (uint32_t t = 0; t < triangle_h.size(); ++t) triangle_h[t] = solution->triangle_irradiance(t);
-    const std::vector<uint32_t> sides = output_sides(two_sided, triangle_h);
+    const std::vector<uint32_t> sides = output_sides(two_sided, solution->triangle_irradiances());
     constexpr int kProbes = 300;
     const std::vector<Probe> probes = place_probes(scene, sides, kProbes, 2026);
     const FinalGather gather(two_sided.scene, *solution, visibility->get(), nullptr);

@@ -326,8 +326,7 @@ TEST(Stability, OneSidedAndDoubleSidedFloors) {
         std::unique_ptr<Solved> solved = solve(two.scene);
         EXPECT_TRUE(solved);
         if (!solved) return -1.0;
-        std::vector<Vec3f> h(two.scene.triangle_count());
-        for (uint32_t t = 0; t < h.size(); ++t) h[t] = solved->solution_ref().triangle_irradiance(t);
+        const std::vector<Vec3f> h = solved->solution_ref().triangle_irradiances();
         const std::vector<uint32_t> sides = output_sides(two, h);
         lit_side_is_twin = sides[0] != 0;
         double power = 0.0;

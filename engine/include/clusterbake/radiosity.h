@@ -160,6 +160,8 @@ struct RadiositySolution {
     // Area-weighted averages over one input triangle's elements.
     Vec3f triangle_radiosity(uint32_t triangle) const;
     Vec3f triangle_irradiance(uint32_t triangle) const;
+    // triangle_irradiance of every scene triangle, in order.
+    std::vector<Vec3f> triangle_irradiances() const;
 };
 
 Expected<RadiositySolution> solve_radiosity(const Scene& scene, const ClusterTree& tree,
