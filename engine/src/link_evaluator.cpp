@@ -13,8 +13,7 @@ constexpr size_t kClusterSegments = 16;
 
 LinkEvaluator::LinkEvaluator(const ElementHierarchy& elements, const Visibility* visibility,
                              int samples)
-    : elements_(elements), scene_(elements.scene()), tree_(elements.tree()),
-      visibility_(visibility), pattern_(triangle_samples(samples)),
+    : elements_(elements), visibility_(visibility), pattern_(triangle_samples(samples)),
       dense_pattern_(triangle_samples(4 * samples)) {}
 
 size_t LinkEvaluator::evaluate(std::span<const ElementPair> pairs,
@@ -23,6 +22,11 @@ size_t LinkEvaluator::evaluate(std::span<const ElementPair> pairs,
     std::vector<double> kernels;
     std::vector<ShadowSegment> segments;
     std::vector<SurfacePoint> from, to;
+    // Room for every pair at the dense pattern (or kClusterSegments), so the buffers do not
+    // regrow while the batch fills them.
+    const size_t most = pairs.size() * std::max(dense_pattern_.size(), kClusterSegments);
+    kernels.reserve(most);
+    segments.reserve(most);
     // First every pair's segments, then one trace for the batch, then the links.
     for (size_t i = 0; i < pairs.size(); ++i) {
         const auto [r, s] = pairs[i];
@@ -84,7 +88,7 @@ bool LinkEvaluator::near(uint32_t r, uint32_t s) const {
 }
 
 NormalCone LinkEvaluator::cone(uint32_t e) const {
-    if (elements_.is_cluster(e)) return tree_.cone[e];
+    if (elements_.is_cluster(e)) return elements_.tree().cone[e];
     return NormalCone{elements_.normal(e), 1.0f};
 }
 
@@ -157,12 +161,14 @@ void LinkEvaluator::surface_points(uint32_t e, size_t count, std::vector<Surface
                            elements_.triangle(e)});
         return;
     }
-    const ClusterNode& node = tree_.nodes[e];
+    const ClusterTree& tree = elements_.tree();
+    const Scene& scene = elements_.scene();
+    const ClusterNode& node = tree.nodes[e];
     const size_t n = std::min<size_t>(count, node.triangle_count);
     for (size_t k = 0; k < n; ++k) {
         const uint32_t t =
-            tree_.triangle_order[node.first_triangle + (2 * k + 1) * node.triangle_count / (2 * n)];
-        out.push_back({(scene_.p0[t] + scene_.p1[t] + scene_.p2[t]) * (1.0f / 3.0f), t});
+            tree.triangle_order[node.first_triangle + (2 * k + 1) * node.triangle_count / (2 * n)];
+        out.push_back({(scene.p0[t] + scene.p1[t] + scene.p2[t]) * (1.0f / 3.0f), t});
     }
 }
 
@@ -181,7 +187,8 @@ void LinkEvaluator::cluster_segments(uint32_t r, uint32_t s, std::vector<Surface
         // from the back of one would start on the far side of the coincident other (segment
         // ends skip coincident geometry, visibility.h) and carry light through the wall.
         const Vec3f d = b.first - a.first;
-        if (dot(d, scene_.normal[a.second]) <= 0.0f || dot(d, scene_.normal[b.second]) >= 0.0f)
+        const std::vector<Vec3f>& normal = elements_.scene().normal;
+        if (dot(d, normal[a.second]) <= 0.0f || dot(d, normal[b.second]) >= 0.0f)
             continue;
         segments.push_back({a.first, b.first, a.second, b.second});
     }

@@ -52,9 +52,6 @@ public:
     // each result depends only on its pair, never on the batch.
     size_t evaluate(std::span<const ElementPair> pairs, std::span<std::optional<Link>> out) const;
 
-    // Bounds on the form factor from anywhere on r to all of s (form_factor.h).
-    FormFactorBounds form_factor_range(uint32_t r, uint32_t s) const;
-
 private:
     // Where one pair's share of the batch lies.
     struct PairWork {
@@ -65,6 +62,8 @@ private:
     };
     using SurfacePoint = std::pair<Vec3f, uint32_t>;  // a point and its scene triangle
 
+    // Bounds on the form factor from anywhere on r to all of s (form_factor.h).
+    FormFactorBounds form_factor_range(uint32_t r, uint32_t s) const;
     bool facing_away(uint32_t r, uint32_t s) const;
     bool near(uint32_t r, uint32_t s) const;
     NormalCone cone(uint32_t e) const;
@@ -78,9 +77,7 @@ private:
                       std::span<const uint8_t> visible) const;
     Link cluster_link(uint32_t r, uint32_t s, std::span<const uint8_t> visible) const;
 
-    const ElementHierarchy& elements_;
-    const Scene& scene_;
-    const ClusterTree& tree_;
+    const ElementHierarchy& elements_;  // and through it the scene and the cluster tree
     const Visibility* visibility_;
     const std::vector<TriangleSample> pattern_;        // sample points of surface links
     const std::vector<TriangleSample> dense_pattern_;  // the same, 4 x denser, for near pairs
