@@ -26,6 +26,7 @@
 #include "clusterbake/gltf_import.h"
 #include "clusterbake/log.h"
 #include "clusterbake/path_tracer.h"
+#include "clusterbake/probe_error.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/sampling.h"
@@ -41,8 +42,9 @@ constexpr std::string_view kUsageHead =
     "                          [--emission-scale R,G,B] [--sky R,G,B] [--sky-exr FILE]\n"
     "                          [--methods M,...] [--no-stability] [--quiet]\n"
     "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
-    "  --out             the directory for error_vs_time.csv, error_vs_time.png and report.md\n"
-    "                    (created if missing; those three files are replaced)\n"
+    "  --out             the directory for error_vs_time.csv, error_vs_time.png, report.md\n"
+    "                    and probes.csv (each probe, its reference and every bake's H);\n"
+    "                    created if missing; those four files are replaced\n"
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
     "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
     "                    bf, isotropic, jacobi, quadratic (report.md says what each is)\n"
@@ -194,7 +196,7 @@ struct Row {
     std::string method;
     double eps = -1.0;  // < 0: written empty
     double seconds = 0.0;
-    double rms = 0.0, max = 0.0;
+    double rms = 0.0, net_rms = 0.0, max = 0.0;  // probe_error.h
     long long links = -1, elements = -1, sweeps = -1;
     unsigned long long rays = 0;
     double peak_mb = 0.0;
@@ -243,46 +245,6 @@ Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
     return out;
 }
 
-struct ErrorStats {
-    double rms = NAN, max = NAN;
-    size_t used = 0;
-};
-
-// Relative errors of H summed over the channels against the reference, over the probes the
-// reference did not exclude and with reference H > 0 (equal weights: the probes are uniform by
-// area, so this is the area-weighted RMS). The largest is taken over probes brighter than 1% of
-// the mean reference H, where a relative error is meaningful. Values that are not finite (a
-// probe no bake surface faces) are skipped too.
-ErrorStats measure(const std::vector<Vec3f>& values, const std::vector<ReferenceValue>& reference) {
-    double mean = 0.0;
-    size_t counted = 0;
-    for (const ReferenceValue& r : reference) {
-        if (r.excluded) continue;
-        mean += double(r.irradiance.x) + r.irradiance.y + r.irradiance.z;
-        ++counted;
-    }
-    mean = counted ? mean / double(counted) : 0.0;
-    ErrorStats out;
-    double squared = 0.0, worst = 0.0;
-    for (size_t i = 0; i < reference.size() && i < values.size(); ++i) {
-        const ReferenceValue& r = reference[i];
-        const Vec3f h = values[i];
-        if (r.excluded || !std::isfinite(h.x) || !std::isfinite(h.y) || !std::isfinite(h.z))
-            continue;
-        const double ref = double(r.irradiance.x) + r.irradiance.y + r.irradiance.z;
-        if (!(ref > 0.0)) continue;
-        const double e = (double(h.x) + h.y + h.z - ref) / ref;
-        squared += e * e;
-        if (ref > 0.01 * mean) worst = std::max(worst, std::fabs(e));
-        ++out.used;
-    }
-    if (out.used > 0) {
-        out.rms = std::sqrt(squared / double(out.used));
-        out.max = worst;
-    }
-    return out;
-}
-
 std::string number(double x) {
     char text[32];
     std::snprintf(text, sizeof text, "%.6g", x);
@@ -291,14 +253,44 @@ std::string number(double x) {
 
 std::string csv_text(const std::vector<Row>& rows) {
     std::string out =
-        "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps\n";
+        "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps,"
+        "rms_rel_error_net\n";
     for (const Row& r : rows) {
         out += r.method + "," + (r.eps < 0 ? "" : number(r.eps)) + "," + number(r.seconds) + "," +
                number(r.rms) + "," + number(r.max) + "," +
                (r.links < 0 ? "" : std::to_string(r.links)) + "," +
                (r.elements < 0 ? "" : std::to_string(r.elements)) + "," + std::to_string(r.rays) +
                "," + number(r.peak_mb) + "," + (r.sweeps < 0 ? "" : std::to_string(r.sweeps)) +
-               "\n";
+               "," + number(r.net_rms) + "\n";
+    }
+    return out;
+}
+
+// One line per probe: where it is, the reference's H and standard error (summed over the
+// channels, the quantity `measure` compares), then each bake's H as a column named
+// method@eps, so that a reader can see where a method's error sits, not only its RMS.
+std::string probes_csv_text(const std::vector<Probe>& probes,
+                            const std::vector<ReferenceValue>& reference,
+                            const std::vector<Row>& rows) {
+    std::string out = "probe,x,y,z,nx,ny,nz,excluded,reference_h,reference_se";
+    for (const Row& r : rows) out += "," + r.method + (r.eps < 0 ? "" : "@" + number(r.eps));
+    out += "\n";
+    for (size_t i = 0; i < probes.size() && i < reference.size(); ++i) {
+        const Probe& p = probes[i];
+        const ReferenceValue& v = reference[i];
+        const Vec3f& se = v.standard_error;
+        out += std::to_string(i);
+        for (double c : {p.position.x, p.position.y, p.position.z, p.normal.x, p.normal.y,
+                         p.normal.z})
+            out += "," + number(c);
+        out += std::string(",") + (v.excluded ? "1" : "0") + "," +
+               number(double(v.irradiance.x) + v.irradiance.y + v.irradiance.z) + "," +
+               number(std::sqrt(double(se.x) * se.x + double(se.y) * se.y + double(se.z) * se.z));
+        for (const Row& r : rows) {
+            const Vec3f h = i < r.values.size() ? r.values[i] : Vec3f{NAN, NAN, NAN};
+            out += "," + number(double(h.x) + h.y + h.z);
+        }
+        out += "\n";
     }
     return out;
 }
@@ -447,7 +439,7 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
         for (const Row& r : rows) {
             const bool reference = r.method.rfind("reference_spp_", 0) == 0;
             if ((name == "reference" && reference) || r.method == name)
-                curve.push_back({r.seconds, r.rms});
+                curve.push_back({r.seconds, r.net_rms});
         }
         return curve;
     };
@@ -455,11 +447,12 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
     constexpr double kTargets[] = {0.1, 0.05, 0.02, 0.01};
     constexpr int kCount = int(std::size(kTargets));
     md << "## Time to reach an error\n\n";
-    md << "Seconds until the RMS error first reaches each level, interpolated log-log between "
-          "the measured points (`<=`: the first point was already there; `-`: never reached "
-          "in the measured range). The reference's own noise, "
+    md << "Seconds until the net RMS error (rms_rel_error_net: the reference's own noise, "
        << number(reference_noise)
-       << ", is a floor below which no curve can be measured.\n\n";
+       << ", removed in quadrature) first reaches each level, interpolated log-log between "
+          "the measured points (`<=`: the first point was already there; `-`: never reached "
+          "in the measured range). Levels well below that noise are not measurable: "
+          "raise --reference-spp (the noise falls as 1 / sqrt(spp)).\n\n";
     md << "| curve | 10% | 5% | 2% | 1% |\n|---|---|---|---|---|\n";
     struct Reached {
         double seconds = -1.0;  // < 0: not reached
@@ -498,17 +491,18 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
 
 std::string markdown(const Options& o, const std::vector<Row>& rows,
                      const std::vector<std::string>& skipped,
-                     const std::vector<FurnaceCase>& furnaces, size_t probes_used,
-                     size_t excluded, double reference_noise, const std::string& command) {
+                     const std::vector<FurnaceCase>& furnaces, const ProbeErrorStats& scoring,
+                     size_t excluded, const std::string& command) {
     std::ostringstream md;
     md << "# Error against time: " << o.scene << "\n\n";
     md << "![relative RMS error against seconds, log-log](error_vs_time.png)\n\n";
-    md << "| method | eps | seconds | rms_rel_error | max_rel_error | links | elements | rays | "
-          "peak_mb | sweeps |\n";
-    md << "|---|---|---|---|---|---|---|---|---|---|\n";
+    md << "| method | eps | seconds | rms_rel_error | rms_rel_error_net | max_rel_error | links | "
+          "elements | rays | peak_mb | sweeps |\n";
+    md << "|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Row& r : rows)
         md << "| " << r.method << " | " << (r.eps < 0 ? "" : number(r.eps)) << " | "
-           << number(r.seconds) << " | " << number(r.rms) << " | " << number(r.max) << " | "
+           << number(r.seconds) << " | " << number(r.rms) << " | " << number(r.net_rms) << " | "
+           << number(r.max) << " | "
            << (r.links < 0 ? "" : std::to_string(r.links)) << " | "
            << (r.elements < 0 ? "" : std::to_string(r.elements)) << " | " << r.rays << " | "
            << number(r.peak_mb) << " | " << (r.sweeps < 0 ? "" : std::to_string(r.sweeps))
@@ -522,16 +516,19 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
     md << "  - `reference_spp_N`: the path tracer at N paths per probe (another seed) against "
           "the full reference.\n";
     md << "- Probes: " << o.probes << " uniform by area (seed " << o.seed << "), " << excluded
-       << " excluded by the reference (touching another surface), " << probes_used
-       << " with reference H > 0 used. Reference: " << o.reference_spp
+       << " excluded by the reference (touching another surface), " << scoring.dark
+       << " left out as dark (reference H at most 1% of the mean, where a relative error says "
+          "nothing), "
+       << scoring.scored << " scored (probe_error.h). Reference: " << o.reference_spp
        << " paths per probe; its own relative noise (RMS of standard error / H) is "
-       << number(reference_noise) << ", not subtracted from the errors above.\n";
+       << number(scoring.noise)
+       << ": included in rms_rel_error, removed in quadrature from rms_rel_error_net.\n";
     md << "- seconds: the hierarchy build, the Embree scene, the solve and the final gather at "
           "the probes (final_gather.h); rays: shadow_rays + direct_rays + the gather's (bakes), "
           "all traced rays (reference); "
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
     md << "\n";
-    headline(md, rows, reference_noise);
+    headline(md, rows, scoring.noise);
     if (!furnaces.empty()) stability_section(md, furnaces);
     if (!skipped.empty()) {
         md << "## Not measured\n\n";
@@ -672,37 +669,24 @@ int run_report(Args& args, int argc, char** argv) {
     if (bar.progress().cancelled()) return interrupted();
     const std::vector<ReferenceValue>& ref = reference->values;
 
-    size_t probes_used = 0, unmatched = 0;
-    for (Row& r : rows) {
-        const ErrorStats e = measure(r.values, ref);
-        r.rms = e.rms;
-        r.max = e.max;
-        probes_used = std::max(probes_used, e.used);
-        for (const Vec3f& v : r.values) unmatched += !std::isfinite(v.x);
-    }
-    for (Row& r : reference_rows) {
-        const ErrorStats e = measure(r.values, ref);
-        r.rms = e.rms;
-        r.max = e.max;
-    }
-    double noise = 0.0;
-    size_t noise_count = 0;
-    for (const ReferenceValue& v : ref) {
-        if (v.excluded) continue;
-        const double h = double(v.irradiance.x) + v.irradiance.y + v.irradiance.z;
-        if (!(h > 0.0)) continue;
-        const double se = std::sqrt(double(v.standard_error.x) * v.standard_error.x +
-                                    double(v.standard_error.y) * v.standard_error.y +
-                                    double(v.standard_error.z) * v.standard_error.z);
-        noise += (se / h) * (se / h);
-        ++noise_count;
-    }
-    noise = noise_count ? std::sqrt(noise / double(noise_count)) : NAN;
+    size_t unmatched = 0;
+    for (std::vector<Row>* list : {&rows, &reference_rows})
+        for (Row& r : *list) {
+            const ProbeErrorStats e = probe_errors(r.values, ref);
+            r.rms = e.rms;
+            r.net_rms = e.net_rms;
+            r.max = e.max;
+            for (const Vec3f& v : r.values) unmatched += !std::isfinite(v.x);
+        }
+    // The reference scored against itself: which probes count, and its own noise over them.
+    std::vector<Vec3f> reference_values;
+    for (const ReferenceValue& v : ref) reference_values.push_back(v.irradiance);
+    const ProbeErrorStats scoring = probe_errors(reference_values, ref);
     if (unmatched > 0)
         warnings.push_back(std::to_string(unmatched) +
                            " probe value(s) of the bakes face no surface; left out");
-    if (probes_used == 0)
-        warnings.push_back("no probe has a reference H > 0: the errors are nan");
+    if (scoring.scored == 0)
+        warnings.push_back("no probe has a reference H above 1% of the mean: the errors are nan");
     rows.insert(rows.end(), reference_rows.begin(), reference_rows.end());
 
     // ---- the stability section
@@ -719,6 +703,9 @@ int run_report(Args& args, int argc, char** argv) {
     const std::string md_path = (dir / "report.md").string();
     if (Status s = write_text(csv_path, csv_text(rows)); !s) return failed(s);
     written.push_back(csv_path);
+    const std::string probes_path = (dir / "probes.csv").string();
+    if (Status s = write_text(probes_path, probes_csv_text(probes, ref, rows)); !s) return failed(s);
+    written.push_back(probes_path);
 
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
     constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
@@ -728,23 +715,25 @@ int run_report(Args& args, int argc, char** argv) {
     for (const Method& method : kMethods) {
         PlotSeries s{method.name, {}, kColors[series.size()]};
         for (const Row& r : rows)
-            if (r.method == method.name) s.points.push_back({r.seconds, r.rms});
+            if (r.method == method.name && r.net_rms > 0.0)
+                s.points.push_back({r.seconds, r.net_rms});
         if (!s.points.empty()) series.push_back(std::move(s));  // a skipped method has none
     }
     if (!reference_rows.empty()) {
         PlotSeries s{"reference", {}, {90, 90, 90}};
-        for (const Row& r : reference_rows) s.points.push_back({r.seconds, r.rms});
+        for (const Row& r : reference_rows)
+            if (r.net_rms > 0.0) s.points.push_back({r.seconds, r.net_rms});
         series.push_back(std::move(s));
     }
     ErrorPlotOptions plot_options;
     plot_options.title = "relative RMS error of H against the path tracer (" +
-                         std::to_string(o.reference_spp) + " spp)";
+                         std::to_string(o.reference_spp) + " spp, its noise removed)";
     Expected<ImageRgb8> plot = draw_error_plot(series, plot_options);
     if (!plot) return failed(plot.status());
     if (Status s = write_png(*plot, png_path); !s) return failed(s);
     written.push_back(png_path);
 
-    const std::string md = markdown(o, rows, skipped, furnaces, probes_used, reference->stats.excluded, noise,
+    const std::string md = markdown(o, rows, skipped, furnaces, scoring, reference->stats.excluded,
                                     command_line(argc, argv));
     if (Status s = write_text(md_path, md); !s) return failed(s);
     written.push_back(md_path);

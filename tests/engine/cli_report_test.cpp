@@ -108,7 +108,8 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     const std::vector<std::string> lines = split(read_text(out / "error_vs_time.csv"), '\n');
     ASSERT_GE(lines.size(), 2u);
     EXPECT_EQ(lines[0],
-              "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps");
+              "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps,"
+              "rms_rel_error_net");
     std::map<std::string, int> per_method;
     size_t rows = 0;
     for (size_t i = 1; i < lines.size(); ++i) {
@@ -116,11 +117,14 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
         SCOPED_TRACE(lines[i]);
         ++rows;
         const std::vector<std::string> f = split(lines[i], ',');
-        ASSERT_EQ(f.size(), 10u);
+        ASSERT_EQ(f.size(), 11u);
         ++per_method[f[0]];
         const bool reference = f[0].rfind("reference_spp_", 0) == 0;
-        for (size_t c : {2u, 3u, 4u, 7u, 8u}) EXPECT_TRUE(finite_number(f[c])) << "column " << c;
+        for (size_t c : {2u, 3u, 4u, 7u, 8u, 10u})
+            EXPECT_TRUE(finite_number(f[c])) << "column " << c;
         EXPECT_GT(std::strtod(f[3].c_str(), nullptr), 0.0);
+        // The reference's noise removed can only lower the error.
+        EXPECT_LE(std::strtod(f[10].c_str(), nullptr), std::strtod(f[3].c_str(), nullptr));
         if (reference) {
             EXPECT_EQ(f[1], "");
             EXPECT_EQ(f[5], "");
@@ -141,6 +145,24 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
         EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 
+    // probes.csv: a line per probe, with the reference and a column per bake and curve point.
+    const std::vector<std::string> probe_lines = split(read_text(out / "probes.csv"), '\n');
+    ASSERT_GE(probe_lines.size(), 41u);
+    const std::vector<std::string> columns = split(probe_lines[0], ',');
+    ASSERT_EQ(columns.size(), 10u + 11u);
+    EXPECT_EQ(probe_lines[0].substr(0, 61),
+              "probe,x,y,z,nx,ny,nz,excluded,reference_h,reference_se,error@");
+    EXPECT_EQ(columns[10], "error@0.3");
+    EXPECT_EQ(columns.back(), "reference_spp_16");
+    for (int i = 1; i <= 40; ++i) {
+        const std::vector<std::string> f = split(probe_lines[i], ',');
+        ASSERT_EQ(f.size(), columns.size()) << probe_lines[i];
+        EXPECT_EQ(f[0], std::to_string(i - 1));
+        if (f[7] != "0") continue;  // excluded by the reference
+        for (size_t c = 8; c < f.size(); ++c)
+            EXPECT_TRUE(finite_number(f[c])) << "probe " << i - 1 << " column " << c;
+    }
+
     // The plot decodes, at the default size.
     int w = 0, h = 0, channels = 0;
     unsigned char* pixels =
@@ -159,7 +181,8 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
                              "| quadratic |", "reference_spp_16", "error_vs_time.png",
                              "isotropic clusters", "Jacobi iteration", "every pair of input",
                              "nproc", "--eps-list 0.3,0.1", "## Time to reach an error",
-                             "| reference / error |", "| 10% | 5% | 2% | 1% |"})
+                             "| reference / error |", "| 10% | 5% | 2% | 1% |",
+                             "rms_rel_error_net", "left out as dark"})
         EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
     EXPECT_FALSE(contains(md, "Not measured")) << md;  // every method ran on this small scene
     // The stability section: every furnace holds (B = E / (1 - rho) within 1% in <= 100 sweeps).

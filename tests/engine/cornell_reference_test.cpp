@@ -13,6 +13,7 @@
 #include "clusterbake/embree_visibility.h"
 #include "clusterbake/gltf_import.h"
 #include "clusterbake/path_tracer.h"
+#include "clusterbake/probe_error.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/sampling.h"
@@ -63,39 +64,23 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
         trace_reference(scene, Sky{}, probes, reference_settings);
     ASSERT_TRUE(reference) << reference.status().to_string();
 
-    // Relative errors of H summed over the channels; the reference's own noise (its standard
-    // error, relative) is subtracted in quadrature, so the RMS measures the solver.
-    double squared = 0.0, noise = 0.0, worst = 0.0;
-    int used = 0;
     for (size_t i = 0; i < probes.size(); ++i) {
-        const ReferenceValue& r = (*reference)[i];
-        if (r.excluded) continue;
-        const double ref = r.irradiance.x + r.irradiance.y + r.irradiance.z;
-        const double se = std::sqrt(double(r.standard_error.x) * r.standard_error.x +
-                                    double(r.standard_error.y) * r.standard_error.y +
-                                    double(r.standard_error.z) * r.standard_error.z);
         const Vec3f h = ours.irradiance[i];
         ASSERT_TRUE(std::isfinite(h.x) && std::isfinite(h.y) && std::isfinite(h.z)) << "probe " << i;
-        if (!(ref > 0.0)) continue;
-        const double e = (h.x + h.y + h.z - ref) / ref;
-        squared += e * e;
-        noise += (se / ref) * (se / ref);
-        worst = std::max(worst, std::fabs(e));
-        ++used;
     }
-    ASSERT_GT(used, kProbes / 2);
-    const double raw_rms = std::sqrt(squared / used);
-    const double noise_rms = std::sqrt(noise / used);
-    const double rms = std::sqrt(std::max(0.0, squared / used - noise / used));
-    std::printf("  %d probes: relative RMS %.5f (%.5f before removing the reference's noise "
-                "%.4f), largest %.3f; %zu links, %zu elements\n",
-                used, rms, raw_rms, noise_rms, worst, solution->stats.links,
+    // The reference's own noise is removed in quadrature (net_rms), so the RMS measures the
+    // solver; dark probes are left out (probe_error.h).
+    const ProbeErrorStats e = probe_errors(ours.irradiance, *reference);
+    ASSERT_GT(e.scored, size_t(kProbes / 2));
+    std::printf("  %zu probes (%zu dark): relative RMS %.5f (%.5f before removing the "
+                "reference's noise %.4f), largest %.3f; %zu links, %zu elements\n",
+                e.scored, e.dark, e.net_rms, e.rms, e.noise, e.max, solution->stats.links,
                 solution->stats.elements);
     // The solver issue's bound. Measured 0.0458 (0.0499 before removing the reference's noise):
     // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 15-20% low, from
     // the energy normalisation, see radiosity.h), at a probe 1 mm above the floor and inside the
     // short block's coincident faces.
-    EXPECT_LE(rms, 0.05);
+    EXPECT_LE(e.net_rms, 0.05);
 }
 
 }  // namespace

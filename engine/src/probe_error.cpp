@@ -1,0 +1,56 @@
+#include "clusterbake/probe_error.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace clusterbake {
+namespace {
+
+double channel_sum(Vec3f v) { return double(v.x) + v.y + v.z; }
+
+}  // namespace
+
+ProbeErrorStats probe_errors(std::span<const Vec3f> values,
+                             std::span<const ReferenceValue> reference) {
+    double mean = 0.0;
+    size_t counted = 0;
+    for (const ReferenceValue& r : reference) {
+        if (r.excluded) continue;
+        mean += channel_sum(r.irradiance);
+        ++counted;
+    }
+    mean = counted ? mean / double(counted) : 0.0;
+    const double dark_below = kDarkProbeFraction * mean;
+
+    ProbeErrorStats out;
+    double squared = 0.0, noise = 0.0, worst = 0.0;
+    const size_t n = std::min(values.size(), reference.size());
+    for (size_t i = 0; i < n; ++i) {
+        const ReferenceValue& r = reference[i];
+        const Vec3f h = values[i];
+        if (r.excluded || !std::isfinite(h.x) || !std::isfinite(h.y) || !std::isfinite(h.z))
+            continue;
+        const double ref = channel_sum(r.irradiance);
+        if (!(ref > dark_below) || !(ref > 0.0)) {
+            ++out.dark;
+            continue;
+        }
+        const double e = (channel_sum(h) - ref) / ref;
+        const Vec3f& s = r.standard_error;
+        const double se2 = double(s.x) * s.x + double(s.y) * s.y + double(s.z) * s.z;
+        squared += e * e;
+        noise += se2 / (ref * ref);
+        worst = std::max(worst, std::fabs(e));
+        ++out.scored;
+    }
+    if (out.scored > 0) {
+        const double count = double(out.scored);
+        out.rms = std::sqrt(squared / count);
+        out.noise = std::sqrt(noise / count);
+        out.net_rms = std::sqrt(std::max(0.0, squared / count - noise / count));
+        out.max = worst;
+    }
+    return out;
+}
+
+}  // namespace clusterbake
