@@ -21,6 +21,24 @@ constexpr double kPi = std::numbers::pi;
 // below what float input can resolve (6e-8), and relative, so results are scale invariant.
 constexpr double kDegenerate = 1e-12;
 
+// What float input can resolve, relative to the largest coordinate: a point that float rounding
+// put this close to the polygon's plane is on it. Float rounds a coordinate by up to
+// FLT_EPSILON / 2 of its magnitude, and a plane through three rounded corners moves by a few
+// times that (1.1e-7 of the magnitude, measured on the Cornell box of ../shared); 8 FLT_EPSILON
+// (9.5e-7) leaves a margin. It matters for coincident surfaces of opposite orientation, such as
+// a double-sided wall and its twin (two_sided.h) subdivided into different elements: a point of
+// one, a rounding error in front of the other, sees it at distance ~0 all around, F = 1, where
+// the exact answer is 0 (coplanar). Far from the origin the band is wide (1 m at 1e6 m), but
+// there float coordinates are already 6 cm apart.
+constexpr double kFloatResolution = 8.0 * std::numeric_limits<float>::epsilon();
+
+// A point on the polygon's plane whose own plane is within this sine of it is coplanar with the
+// polygon (F = 0). Float normals of small or thin elements are off by up to ~1e-4; below 1e-3 the
+// exact limit value is either (1 + cos psi) / 2 < 2.5e-7 (a nearly flat fold) or the case the
+// tolerance is for, coincident surfaces facing each other (twins, a fold shut), which exchange
+// nothing.
+constexpr double kCoplanarSine = 1e-3;
+
 // The angle between two non-zero vectors, accurate near 0 and pi (unlike acos of the dot).
 double angle_between(Vec3d a, Vec3d b) { return fast_atan2(length(cross(a, b)), dot(a, b)); }
 
@@ -73,13 +91,17 @@ double polygon_form_factor(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d pl
     if (count < 3 || dot(n, n) == 0.0 || dot(pn, pn) == 0.0) return 0.0;
 
     double scale2 = 0.0;
-    for (int i = 0; i < count; ++i) scale2 = std::max(scale2, dot(v[i] - p, v[i] - p));
+    double magnitude = std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
+    for (int i = 0; i < count; ++i) {
+        scale2 = std::max(scale2, dot(v[i] - p, v[i] - p));
+        magnitude = std::max({magnitude, std::abs(v[i].x), std::abs(v[i].y), std::abs(v[i].z)});
+    }
     if (scale2 == 0.0) return 0.0;
     const double scale = std::sqrt(scale2);
 
     // Which side of the polygon's plane the point is on.
     const double height = dot(pn, p - v[0]);
-    const bool on_plane = std::abs(height) <= kDegenerate * scale;
+    const bool on_plane = std::abs(height) <= kDegenerate * scale + kFloatResolution * magnitude;
     if (sides == Sidedness::kOneSided && height < 0.0 && !on_plane) return 0.0;
 
     // The approach direction for degenerate terms: the receiver's tangent direction steepest
@@ -89,7 +111,7 @@ double polygon_form_factor(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d pl
     const Vec3d side = (height < 0.0 && !on_plane) ? -pn : pn;
     const Vec3d tangent = side - n * dot(n, side);
     const double tangent_length = length(tangent);
-    if (on_plane && tangent_length <= kDegenerate) return 0.0;
+    if (on_plane && tangent_length <= kCoplanarSine) return 0.0;
     const Vec3d approach = tangent_length > 0.0 ? tangent * (1.0 / tangent_length) : Vec3d{};
 
     // Sutherland-Hodgman clip against the receiver's front half-space n . (y - p) >= 0, in

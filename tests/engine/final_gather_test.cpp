@@ -10,6 +10,8 @@
 #include "clusterbake/embree_visibility.h"
 #include "clusterbake/form_factor.h"
 #include "clusterbake/probes.h"
+#include "clusterbake/sampling.h"
+#include "clusterbake/two_sided.h"
 #include "test_scenes.h"
 
 namespace clusterbake {
@@ -113,6 +115,68 @@ TEST(FinalGather, IsDeterministic) {
         EXPECT_EQ(a.irradiance[i].x, b.irradiance[i].x) << i;
         EXPECT_EQ(a.irradiance[i].z, b.irradiance[i].z) << i;
     }
+}
+
+TEST(FinalGather, SeesNothingOfItsSurfacesTwin) {
+    // A double-sided sheet, tilted off the axes so that its points are not exact in float, with
+    // a lamp on each side (Le = 1, black, facing the sheet). Its twin (two_sided.h) is lit from
+    // below, but a point on the top sees only the top lamp: H = pi F(x -> lamp) exactly. The
+    // point lies within a float rounding error of the twin's plane; before the coplanar
+    // tolerance of form_factor.cpp about half of such points saw the twin's elements as a
+    // surface at distance ~0 all around (F = 1) and gathered the underside's radiosity (on the
+    // shared Cornell box: +8% to +25% on a block's faces).
+    Scene input;
+    input.objects.resize(1);
+    Material sheet;
+    sheet.reflectance = Vec3f(0.8f);
+    sheet.double_sided = true;
+    Material lamp;
+    lamp.emission = Vec3f(1.0f);
+    lamp.reflectance = Vec3f(0.0f);
+    input.materials = {sheet, lamp};
+    const Vec3f o{0.3137f, 0.7071f, 0.1234f};
+    const Vec3f u = Vec3f{0.9511f, 0.3090f, 0.0f} * 1.3f;
+    const Vec3f v = Vec3f{-0.1045f, 0.3216f, 0.9411f} * 1.1f;
+    const Vec3f up = normalize(cross(v, u));
+    testing::add_grid(input, o, v, u, 4, 0);  // front along `up`
+    const Vec3f top = o + up * 0.8f + (u + v) * 0.3f, bottom = o - up * 0.8f + (u + v) * 0.3f;
+    testing::add_grid(input, top, u * 0.4f, v * 0.4f, 1, 1);     // faces down, at the top side
+    testing::add_grid(input, bottom, v * 0.4f, u * 0.4f, 1, 1);  // faces up, at the underside
+    input.objects[0].triangle_count = uint32_t(input.triangle_count());
+    ASSERT_GT(dot(input.normal[0], up), 0.99f);
+
+    auto s = std::make_unique<Solved>();
+    s->scene = make_two_sided_scene(input).scene;
+    Expected<ClusterTree> tree = build_cluster_tree(s->scene);
+    ASSERT_TRUE(tree);
+    s->tree = std::move(*tree);
+    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(s->scene);
+    ASSERT_TRUE(visibility);
+    s->visibility = std::move(*visibility);
+    RadiositySettings settings;
+    settings.eps = 0.05;
+    settings.visibility = s->visibility.get();
+    Expected<RadiositySolution> solution = solve_radiosity(s->scene, s->tree, settings);
+    ASSERT_TRUE(solution) << solution.status().to_string();
+    s->solution.emplace(std::move(*solution));
+
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const Vec3f lamp_corners[4] = {top, top + v * 0.4f, top + (u + v) * 0.4f, top + u * 0.4f};
+    Pcg32 rng(7, 1);
+    double worst = 0.0;
+    for (int i = 0; i < 64; ++i) {
+        // Float points on the sheet's top triangles (the input's first 32).
+        const uint32_t t = uint32_t(i % 32);
+        const Triangle tri{s->scene.p0[t], s->scene.p1[t], s->scene.p2[t]};
+        const TriangleSample w = uniform_triangle_sample(rng.next_double(), rng.next_double());
+        const Vec3f x = tri.point(w.w0, w.w1, w.w2);
+        const double exact =
+            kPi * point_to_polygon_form_factor(x, s->scene.normal[t], lamp_corners);
+        const double h = gather.irradiance(x, t, uint64_t(i)).x;
+        worst = std::max(worst, std::fabs(h - exact) / exact);
+    }
+    std::printf("  worst relative error on the top: %.2e\n", worst);
+    EXPECT_LT(worst, 1e-3);
 }
 
 }  // namespace

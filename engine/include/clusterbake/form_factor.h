@@ -50,7 +50,8 @@ enum class Sidedness { kOneSided, kDoubleSided };
 // geometric form factor.
 //
 // Degenerate positions give finite, meaningful values:
-//   - the point on the triangle's plane (within 1e-12 of the size of the configuration): the
+//   - the point on the triangle's plane (within 1e-12 of the size of the configuration, or
+//     within 8 FLT_EPSILON of the largest coordinate, what float input can resolve): the
 //     limit as the point approaches along its own tangent plane from the triangle's front side,
 //     i.e. the value a receiving surface touching the triangle has on the line of contact. It is
 //     0 for a receiver coplanar with the triangle (coplanar surfaces exchange nothing), and
