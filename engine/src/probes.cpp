@@ -235,6 +235,59 @@ ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
     return out;
 }
 
+ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTree& tree,
+                                             const RadiositySolution& solution,
+                                             const RefinedMesh& refined,
+                                             const std::vector<Probe>& probes) {
+    // Refined triangles by the leaf they show: (object, triangle) pairs in CSR form.
+    const size_t element_count = solution.elements.size();
+    std::vector<uint32_t> first(element_count + 1, 0);
+    for (const RefinedObject& object : refined.objects)
+        for (uint32_t e : object.element)
+            if (e < element_count) ++first[e + 1];
+    for (size_t e = 0; e < element_count; ++e) first[e + 1] += first[e];
+    std::vector<std::pair<uint32_t, uint32_t>> shown(first.back());
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    for (uint32_t o = 0; o < refined.objects.size(); ++o) {
+        const RefinedObject& object = refined.objects[o];
+        for (uint32_t t = 0; t < object.element.size(); ++t)
+            if (object.element[t] < element_count) shown[fill[object.element[t]]++] = {o, t};
+    }
+
+    ProbeResults out;
+    out.irradiance.assign(probes.size(), Vec3f(std::numeric_limits<float>::quiet_NaN()));
+    std::vector<uint8_t> matched(probes.size(), 0);
+    tbb::parallel_for(size_t(0), probes.size(), [&](size_t i) {
+        const std::optional<FacingPoint> hit = nearest_facing_point(scene, tree, probes[i]);
+        if (!hit) return;
+        const uint32_t leaf = leaf_element_at(solution.elements, hit->triangle, hit->point);
+        // The leaf's refined triangle that holds the point best (the largest smallest
+        // barycentric coordinate: inside if >= 0; the nearest when rounding puts it outside).
+        double best = -INFINITY;
+        Vec3f value{};
+        for (uint32_t k = first[leaf]; k < first[leaf + 1]; ++k) {
+            const RefinedObject& object = refined.objects[shown[k].first];
+            const std::array<uint32_t, 3>& v = object.triangles[shown[k].second];
+            std::array<double, 3> w = barycentric(
+                hit->point, to_double(object.vertices[v[0]].position),
+                to_double(object.vertices[v[1]].position), to_double(object.vertices[v[2]].position));
+            const double inside = std::min({w[0], w[1], w[2]});
+            if (!(inside > best)) continue;
+            best = inside;
+            for (double& x : w) x = std::clamp(x, 0.0, 1.0);
+            const double sum = w[0] + w[1] + w[2];
+            value = {};
+            for (int c = 0; c < 3; ++c)
+                value += max(object.irradiance[v[c]], Vec3f{}) * float(w[c] / sum);
+        }
+        if (best == -INFINITY) return;
+        matched[i] = 1;
+        out.irradiance[i] = value;
+    });
+    out.unmatched = size_t(std::count(matched.begin(), matched.end(), uint8_t(0)));
+    return out;
+}
+
 std::string format_probe_values(const std::vector<Vec3f>& irradiance) {
     std::string text;
     char line[96];

@@ -29,6 +29,7 @@
 #include "clusterbake/probe_error.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
+#include "clusterbake/refined_mesh.h"
 #include "clusterbake/sampling.h"
 #include "clusterbake/scene_generators.h"
 #include "clusterbake/two_sided.h"
@@ -98,6 +99,14 @@ struct Method {
         s.initial_linking = linking;
     }
 };
+// The product's bake read off its output mesh instead of gathered at the probes (a curve of its
+// own, not a solver variant: the same bakes as `error`).
+constexpr const char* kBakedLine = "error_baked";
+constexpr const char* kBakedWhat =
+    "the same bakes as `error`, but each probe's value read off the baked output (the refined "
+    "mesh's L2-fitted vertex irradiance, interpolated at the probe: what a renderer of the GLB "
+    "shows) instead of gathered at the probe; seconds without the gather, with the mesh";
+
 const Method kMethods[] = {
     {"error", "the product: error-driven oracle, directional clusters, Gauss-Seidel, one root "
               "self-link"},
@@ -204,17 +213,22 @@ struct Row {
 };
 
 struct Bake {
-    double seconds = 0.0;
+    double seconds = 0.0;  // build, solve and the gather at the probes
     RadiosityStats stats;
     std::vector<Vec3f> probe_values;
     size_t gather_rays = 0;
+    // With `as_baked`: the values the GLB carries at the probes (the refined mesh's vertex fit),
+    // and the seconds of build, solve and that mesh.
+    std::vector<Vec3f> baked_values;
+    double baked_seconds = 0.0;
 };
 
 // Build, visibility and solve, then the final gather at the probes: both timed, the placing of
 // the probes not. The probes need a bake's output sides: when `probes` is empty, place(sides)
-// fills it first.
-Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
-                    const Method& method, std::vector<Probe>& probes,
+// fills it first. With `as_baked`, also the refined output mesh (timed on its own, after the
+// solve) and its values at the probes.
+Expected<Bake> bake(const Scene& input, const TwoSidedScene& two_sided, const Sky& sky,
+                    double eps, const Method& method, bool as_baked, std::vector<Probe>& probes,
                     const std::function<std::vector<Probe>(const std::vector<uint32_t>&)>& place,
                     Progress& progress) {
     const Scene& scene = two_sided.scene;
@@ -236,6 +250,17 @@ Expected<Bake> bake(const TwoSidedScene& two_sided, const Sky& sky, double eps,
     out.stats = solution->stats;
     const std::vector<uint32_t> sides = output_sides(two_sided, solution->triangle_irradiances());
     if (probes.empty()) probes = place(sides);
+    if (as_baked) {
+        const auto mesh_start = std::chrono::steady_clock::now();
+        std::vector<uint32_t> roots(sides.size());
+        for (uint32_t t = 0; t < sides.size(); ++t)
+            roots[t] = solution->elements.element_of_triangle(sides[t]);
+        Expected<RefinedMesh> refined = build_refined_mesh(input, *solution, roots);
+        if (!refined) return refined.status();
+        out.baked_values =
+            evaluate_probes_on_refined_mesh(scene, *tree, *solution, *refined, probes).irradiance;
+        out.baked_seconds = out.seconds + seconds_since(mesh_start);
+    }
     // The probes' values are part of the answer, so their final gather counts in the time.
     const auto gather_start = std::chrono::steady_clock::now();
     const FinalGather gather(scene, *solution, visibility->get(), &sky);
@@ -432,7 +457,10 @@ double time_to_reach(std::vector<std::pair<double, double>> curve, double target
 // method and the reference's own curve need, and the reference's time over ours.
 void headline(std::ostringstream& md, const std::vector<Row>& rows, double reference_noise) {
     std::vector<std::string> names;
-    for (const Method& m : kMethods) names.push_back(m.name);
+    for (const Method& m : kMethods) {
+        names.push_back(m.name);
+        if (names.back() == "error") names.push_back(kBakedLine);
+    }
     names.push_back("reference");
     auto curve_of = [&](const std::string& name) {
         std::vector<std::pair<double, double>> curve;
@@ -458,7 +486,7 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
         double seconds = -1.0;  // < 0: not reached
         bool at_most = false;   // the first point was already there: an upper bound
     };
-    std::vector<Reached> ours(kCount), reference(kCount);
+    std::vector<Reached> ours(kCount), baked(kCount), reference(kCount);
     for (const std::string& name : names) {
         const auto curve = curve_of(name);
         if (curve.empty()) continue;
@@ -469,23 +497,29 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
             md << " | "
                << (r.seconds < 0 ? std::string("-") : (r.at_most ? "<= " : "") + number(r.seconds));
             if (name == "error") ours[k] = r;
+            if (name == kBakedLine) baked[k] = r;
             if (name == "reference") reference[k] = r;
         }
         md << " |\n";
     }
     // With our time an upper bound the ratio is a lower bound, and the other way round.
-    md << "| reference / error";
-    for (int k = 0; k < kCount; ++k) {
-        const Reached& a = reference[k];
-        const Reached& b = ours[k];
-        md << " | ";
-        if (a.seconds < 0 || b.seconds < 0 || (a.at_most && b.at_most)) {
-            md << "-";
-            continue;
+    auto ratio_row = [&](const std::string& name, const std::vector<Reached>& ours_line) {
+        md << "| reference / " << name;
+        for (int k = 0; k < kCount; ++k) {
+            const Reached& a = reference[k];
+            const Reached& b = ours_line[k];
+            md << " | ";
+            if (a.seconds < 0 || b.seconds < 0 || (a.at_most && b.at_most)) {
+                md << "-";
+                continue;
+            }
+            md << (b.at_most ? ">= " : a.at_most ? "<= " : "") << number(a.seconds / b.seconds);
         }
-        md << (b.at_most ? ">= " : a.at_most ? "<= " : "") << number(a.seconds / b.seconds);
-    }
-    md << " |\n\n";
+        md << " |\n";
+    };
+    ratio_row("error", ours);
+    ratio_row(kBakedLine, baked);
+    md << "\n";
     md << "The error issue's goal is a ratio of at least 10 at 2%.\n\n";
 }
 
@@ -511,8 +545,12 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
     md << "- Methods, each at eps ";
     for (size_t i = 0; i < o.eps_list.size(); ++i) md << (i ? ", " : "") << number(o.eps_list[i]);
     md << ":\n";
-    for (const Method& m : kMethods)
-        if (selected(o, m)) md << "  - `" << m.name << "`: " << m.what << "\n";
+    for (const Method& m : kMethods) {
+        if (!selected(o, m)) continue;
+        md << "  - `" << m.name << "`: " << m.what << "\n";
+        if (std::string_view(m.name) == "error")
+            md << "  - `" << kBakedLine << "`: " << kBakedWhat << "\n";
+    }
     md << "  - `reference_spp_N`: the path tracer at N paths per probe (another seed) against "
           "the full reference.\n";
     md << "- Probes: " << o.probes << " uniform by area (seed " << o.seed << "), " << excluded
@@ -624,8 +662,10 @@ int run_report(Args& args, int argc, char** argv) {
             continue;
         }
         for (double eps : o.eps_list) {
-            Expected<Bake> b =
-                bake(two_sided, light->sky, eps, method, probes, place, bar.progress());
+            // The product's line also reads the probes off its baked output mesh.
+            const bool as_baked = std::string_view(method.name) == "error";
+            Expected<Bake> b = bake(scene, two_sided, light->sky, eps, method, as_baked, probes,
+                                    place, bar.progress());
             if (!b) return failed(b.status());
             if (bar.progress().cancelled()) return interrupted();
             Row row;
@@ -638,6 +678,16 @@ int run_report(Args& args, int argc, char** argv) {
             row.peak_mb = peak_rss_mb();
             row.sweeps = (long long)b->stats.sweeps;
             row.values = std::move(b->probe_values);
+            if (as_baked) {
+                Row baked = row;
+                baked.method = kBakedLine;
+                baked.seconds = b->baked_seconds;
+                baked.rays = b->stats.shadow_rays + b->stats.direct_rays;
+                baked.values = std::move(b->baked_values);
+                rows.push_back(std::move(row));
+                rows.push_back(std::move(baked));
+                continue;
+            }
             rows.push_back(std::move(row));
         }
     }
@@ -718,6 +768,12 @@ int run_report(Args& args, int argc, char** argv) {
             if (r.method == method.name && r.net_rms > 0.0)
                 s.points.push_back({r.seconds, r.net_rms});
         if (!s.points.empty()) series.push_back(std::move(s));  // a skipped method has none
+    }
+    {
+        PlotSeries s{kBakedLine, {}, {140, 86, 75}};
+        for (const Row& r : rows)
+            if (r.method == kBakedLine && r.net_rms > 0.0) s.points.push_back({r.seconds, r.net_rms});
+        if (!s.points.empty()) series.push_back(std::move(s));
     }
     if (!reference_rows.empty()) {
         PlotSeries s{"reference", {}, {90, 90, 90}};

@@ -103,8 +103,8 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     EXPECT_EQ(r.out, "");
 
-    // The CSV: the header, 5 methods x 2 eps, then the reference curve at no more than a
-    // quarter of 64 spp (16 only).
+    // The CSV: the header, 5 methods x 2 eps and the product's bakes read off the baked mesh
+    // (error_baked), then the reference curve at no more than a quarter of 64 spp (16 only).
     const std::vector<std::string> lines = split(read_text(out / "error_vs_time.csv"), '\n');
     ASSERT_GE(lines.size(), 2u);
     EXPECT_EQ(lines[0],
@@ -140,8 +140,8 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
             EXPECT_LT(std::strtod(f[3].c_str(), nullptr), 1.0);
         }
     }
-    EXPECT_EQ(rows, 11u);
-    for (const char* method : {"error", "bf", "isotropic", "jacobi", "quadratic"})
+    EXPECT_EQ(rows, 13u);
+    for (const char* method : {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic"})
         EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 
@@ -149,10 +149,11 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     const std::vector<std::string> probe_lines = split(read_text(out / "probes.csv"), '\n');
     ASSERT_GE(probe_lines.size(), 41u);
     const std::vector<std::string> columns = split(probe_lines[0], ',');
-    ASSERT_EQ(columns.size(), 10u + 11u);
+    ASSERT_EQ(columns.size(), 10u + 13u);
     EXPECT_EQ(probe_lines[0].substr(0, 61),
               "probe,x,y,z,nx,ny,nz,excluded,reference_h,reference_se,error@");
     EXPECT_EQ(columns[10], "error@0.3");
+    EXPECT_EQ(columns[11], "error_baked@0.3");
     EXPECT_EQ(columns.back(), "reference_spp_16");
     for (int i = 1; i <= 40; ++i) {
         const std::vector<std::string> f = split(probe_lines[i], ',');
@@ -181,7 +182,8 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
                              "| quadratic |", "reference_spp_16", "error_vs_time.png",
                              "isotropic clusters", "Jacobi iteration", "every pair of input",
                              "nproc", "--eps-list 0.3,0.1", "## Time to reach an error",
-                             "| reference / error |", "| 10% | 5% | 2% | 1% |",
+                             "| reference / error |", "| reference / error_baked |",
+                             "| error_baked |", "read off the baked output", "| 10% | 5% | 2% | 1% |",
                              "rms_rel_error_net", "left out as dark"})
         EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
     EXPECT_FALSE(contains(md, "Not measured")) << md;  // every method ran on this small scene
@@ -203,9 +205,11 @@ TEST_F(CliReportTest, MethodsSelectTheBakes) {
     std::map<std::string, int> per_method;
     for (const std::string& line : split(read_text(out / "error_vs_time.csv"), '\n'))
         if (!line.empty()) ++per_method[split(line, ',')[0]];
-    // The header, the two methods at one eps (in the report's own order), the reference curve.
-    EXPECT_EQ(per_method.size(), 4u);
+    // The header, the two methods at one eps (in the report's own order) with the product's
+    // baked-mesh line, the reference curve.
+    EXPECT_EQ(per_method.size(), 5u);
     EXPECT_EQ(per_method["error"], 1);
+    EXPECT_EQ(per_method["error_baked"], 1);
     EXPECT_EQ(per_method["jacobi"], 1);
     EXPECT_EQ(per_method["reference_spp_16"], 1);
     const std::string md = read_text(out / "report.md");

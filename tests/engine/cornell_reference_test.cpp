@@ -76,10 +76,10 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
                 "reference's noise %.4f), largest %.3f; %zu links, %zu elements\n",
                 e.scored, e.dark, e.net_rms, e.rms, e.noise, e.max, solution->stats.links,
                 solution->stats.elements);
-    // The solver issue's bound. Measured 0.0458 (0.0499 before removing the reference's noise):
+    // The solver issue's bound. Measured 0.0425 (0.0468 before removing the reference's noise):
     // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 15-20% low, from
-    // the energy normalisation, see radiosity.h), at a probe 1 mm above the floor and inside the
-    // short block's coincident faces.
+    // the energy normalisation, see radiosity.h) and at a probe on a block 1 mm above the floor
+    // (35% low: the floor elements beside the block also cover some floor under it).
     EXPECT_LE(e.net_rms, 0.05);
 }
 

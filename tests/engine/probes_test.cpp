@@ -9,6 +9,7 @@
 
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/radiosity.h"
+#include "clusterbake/refined_mesh.h"
 #include "clusterbake/scene_generators.h"
 #include "test_scenes.h"
 
@@ -250,6 +251,57 @@ TEST(ProbesIrradiance, PicksTheLeafContainingThePoint) {
     EXPECT_EQ(results.irradiance[0],
               solution->irradiance[leaf_element_at(elements, hit->triangle, hit->point)]);
     EXPECT_GT(results.irradiance[0].x, 0.0f);
+}
+
+TEST(ProbesIrradiance, BakedValuesInterpolateTheRefinedMesh) {
+    // The closed box lit by its floor, solved finely enough to be refined and balanced. A probe
+    // inside a refined triangle, at barycentric (0.2, 0.3, 0.5), reads that mix of its three
+    // vertex values: the lookup through the leaf found the right triangle of the mesh.
+    Scene scene = closed_box(2);
+    Material light = scene.materials[0];
+    light.emission = Vec3f(1.0f);
+    scene.materials.push_back(light);
+    for (uint32_t t = 0; t < 8; ++t) scene.material[t] = 1;
+    const ClusterTree tree = build(scene);
+    RadiositySettings settings;
+    settings.eps = 0.002;
+    Expected<RadiositySolution> solution = solve_radiosity(scene, tree, settings);
+    ASSERT_TRUE(solution) << solution.status().to_string();
+    std::vector<uint32_t> roots(scene.triangle_count());
+    for (uint32_t t = 0; t < roots.size(); ++t) roots[t] = solution->elements.element_of_triangle(t);
+    Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, roots);
+    ASSERT_TRUE(refined) << refined.status().to_string();
+    ASSERT_EQ(refined->objects.size(), 1u);
+    const RefinedObject& object = refined->objects[0];
+    ASSERT_TRUE(object.subdivided);
+
+    std::vector<Probe> probes;
+    std::vector<Vec3f> expected;
+    for (size_t t = 0; t < object.triangles.size(); t += 7) {
+        const std::array<uint32_t, 3>& v = object.triangles[t];
+        const Vec3f a = object.vertices[v[0]].position, b = object.vertices[v[1]].position,
+                    c = object.vertices[v[2]].position;
+        const Vec3f x = a * 0.2f + b * 0.3f + c * 0.5f;
+        probes.push_back({{x.x, x.y, x.z}, to_double(scene.normal[object.source_triangle[t]])});
+        expected.push_back(max(object.irradiance[v[0]], Vec3f{}) * 0.2f +
+                           max(object.irradiance[v[1]], Vec3f{}) * 0.3f +
+                           max(object.irradiance[v[2]], Vec3f{}) * 0.5f);
+    }
+    ASSERT_GT(probes.size(), 20u);
+    const ProbeResults baked =
+        evaluate_probes_on_refined_mesh(scene, tree, *solution, *refined, probes);
+    EXPECT_EQ(baked.unmatched, 0u);
+    size_t differs_from_leaf = 0;
+    const ProbeResults leaf = evaluate_probes(scene, tree, *solution, probes);
+    for (size_t i = 0; i < probes.size(); ++i) {
+        for (int k = 0; k < 3; ++k)
+            EXPECT_NEAR(baked.irradiance[i][k], expected[i][k], 1e-5f * (1.0f + expected[i][k]))
+                << "probe " << i;
+        differs_from_leaf += std::fabs(baked.irradiance[i].x - leaf.irradiance[i].x) >
+                             1e-3f * leaf.irradiance[i].x;
+    }
+    // The fit is not the leaf constant (which is what the lookup would return if it fell back).
+    EXPECT_GT(differs_from_leaf, probes.size() / 2);
 }
 
 TEST(ProbesOutput, NineSignificantDigitsAndNan) {

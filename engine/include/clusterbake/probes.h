@@ -24,6 +24,7 @@
 #include "clusterbake/element_hierarchy.h"
 #include "clusterbake/final_gather.h"
 #include "clusterbake/radiosity.h"
+#include "clusterbake/refined_mesh.h"
 #include "clusterbake/scene.h"
 #include "clusterbake/status.h"
 #include "clusterbake/vec.h"
@@ -90,6 +91,18 @@ struct ProbeResults {
 ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
                              const RadiositySolution& solution, const std::vector<Probe>& probes,
                              const FinalGather* gather = nullptr);
+
+// What the baked GLB shows at each probe, for judging the product's output rather than a
+// gather: the refined mesh's fitted vertex irradiance (refined_mesh.h; a fit that undershoots
+// below 0 read as 0, as the bake writes it) interpolated linearly over the refined triangle
+// that holds the probe's nearest facing point. That triangle is found through the solver leaf
+// under the point (leaf_element_at), since each refined triangle records the leaf it shows.
+// `refined` must be built from `solution` with the output sides as roots (as `bake` does);
+// a probe whose nearest facing point is on a side that is not output gets NaN (unmatched).
+ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTree& tree,
+                                             const RadiositySolution& solution,
+                                             const RefinedMesh& refined,
+                                             const std::vector<Probe>& probes);
 
 // The OUT.csv text: "Hr,Hg,Hb\n" per value with 9 significant digits; "nan,nan,nan" for a value
 // with a NaN channel.
