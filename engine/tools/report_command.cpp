@@ -292,7 +292,7 @@ std::string csv_text(const std::vector<Row>& rows) {
 }
 
 // One line per probe: where it is, the reference's H and standard error (summed over the
-// channels, the quantity `measure` compares), then each bake's H as a column named
+// channels, the quantity probe_errors compares), then each bake's H as a column named
 // method@eps, so that a reader can see where a method's error sits, not only its RMS.
 std::string probes_csv_text(const std::vector<Probe>& probes,
                             const std::vector<ReferenceValue>& reference,
@@ -562,7 +562,7 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
        << number(scoring.noise)
        << ": included in rms_rel_error, removed in quadrature from rms_rel_error_net.\n";
     md << "- seconds: the hierarchy build, the Embree scene, the solve and the final gather at "
-          "the probes (final_gather.h); rays: shadow_rays + direct_rays + the gather's (bakes), "
+          "the probes (final_gather.h; for error_baked the refined output mesh instead); rays: shadow_rays + direct_rays + the gather's (bakes), "
           "all traced rays (reference); "
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
     md << "\n";
@@ -719,15 +719,16 @@ int run_report(Args& args, int argc, char** argv) {
     if (bar.progress().cancelled()) return interrupted();
     const std::vector<ReferenceValue>& ref = reference->values;
 
-    size_t unmatched = 0;
     for (std::vector<Row>* list : {&rows, &reference_rows})
         for (Row& r : *list) {
             const ProbeErrorStats e = probe_errors(r.values, ref);
             r.rms = e.rms;
             r.net_rms = e.net_rms;
             r.max = e.max;
-            for (const Vec3f& v : r.values) unmatched += !std::isfinite(v.x);
         }
+    size_t unmatched = 0;  // bake values only: the reference curve's NaNs are its exclusions
+    for (const Row& r : rows)
+        for (const Vec3f& v : r.values) unmatched += !std::isfinite(v.x);
     // The reference scored against itself: which probes count, and its own noise over them.
     std::vector<Vec3f> reference_values;
     for (const ReferenceValue& v : ref) reference_values.push_back(v.irradiance);
