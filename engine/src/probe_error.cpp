@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace clusterbake {
 namespace {
@@ -24,6 +25,7 @@ ProbeErrorStats probe_errors(std::span<const Vec3f> values,
 
     ProbeErrorStats out;
     double squared = 0.0, noise = 0.0, worst = 0.0;
+    std::vector<double> magnitudes;
     const size_t n = std::min(values.size(), reference.size());
     for (size_t i = 0; i < n; ++i) {
         const ReferenceValue& r = reference[i];
@@ -41,6 +43,7 @@ ProbeErrorStats probe_errors(std::span<const Vec3f> values,
         squared += e * e;
         noise += se2 / (ref * ref);
         worst = std::max(worst, std::fabs(e));
+        magnitudes.push_back(std::fabs(e));
         ++out.scored;
     }
     if (out.scored > 0) {
@@ -49,6 +52,12 @@ ProbeErrorStats probe_errors(std::span<const Vec3f> values,
         out.noise = std::sqrt(noise / count);
         out.net_rms = std::sqrt(std::max(0.0, squared / count - noise / count));
         out.max = worst;
+        const size_t mid = magnitudes.size() / 2;
+        std::nth_element(magnitudes.begin(), magnitudes.begin() + mid, magnitudes.end());
+        out.median = magnitudes[mid];
+        if (magnitudes.size() % 2 == 0)
+            out.median = 0.5 * (out.median + *std::max_element(magnitudes.begin(),
+                                                                magnitudes.begin() + mid));
     }
     return out;
 }

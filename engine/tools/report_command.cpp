@@ -205,7 +205,7 @@ struct Row {
     std::string method;
     double eps = -1.0;  // < 0: written empty
     double seconds = 0.0;
-    double rms = 0.0, net_rms = 0.0, max = 0.0;  // probe_error.h
+    double rms = 0.0, net_rms = 0.0, max = 0.0, median = 0.0;  // probe_error.h
     long long links = -1, elements = -1, sweeps = -1;
     unsigned long long rays = 0;
     double peak_mb = 0.0;
@@ -279,14 +279,14 @@ std::string number(double x) {
 std::string csv_text(const std::vector<Row>& rows) {
     std::string out =
         "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps,"
-        "rms_rel_error_net\n";
+        "rms_rel_error_net,median_rel_error\n";
     for (const Row& r : rows) {
         out += r.method + "," + (r.eps < 0 ? "" : number(r.eps)) + "," + number(r.seconds) + "," +
                number(r.rms) + "," + number(r.max) + "," +
                (r.links < 0 ? "" : std::to_string(r.links)) + "," +
                (r.elements < 0 ? "" : std::to_string(r.elements)) + "," + std::to_string(r.rays) +
                "," + number(r.peak_mb) + "," + (r.sweeps < 0 ? "" : std::to_string(r.sweeps)) +
-               "," + number(r.net_rms) + "\n";
+               "," + number(r.net_rms) + "," + number(r.median) + "\n";
     }
     return out;
 }
@@ -530,13 +530,13 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
     std::ostringstream md;
     md << "# Error against time: " << o.scene << "\n\n";
     md << "![relative RMS error against seconds, log-log](error_vs_time.png)\n\n";
-    md << "| method | eps | seconds | rms_rel_error | rms_rel_error_net | max_rel_error | links | "
-          "elements | rays | peak_mb | sweeps |\n";
-    md << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md << "| method | eps | seconds | rms_rel_error | rms_rel_error_net | median_rel_error | "
+          "max_rel_error | links | elements | rays | peak_mb | sweeps |\n";
+    md << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Row& r : rows)
         md << "| " << r.method << " | " << (r.eps < 0 ? "" : number(r.eps)) << " | "
            << number(r.seconds) << " | " << number(r.rms) << " | " << number(r.net_rms) << " | "
-           << number(r.max) << " | "
+           << number(r.median) << " | " << number(r.max) << " | "
            << (r.links < 0 ? "" : std::to_string(r.links)) << " | "
            << (r.elements < 0 ? "" : std::to_string(r.elements)) << " | " << r.rays << " | "
            << number(r.peak_mb) << " | " << (r.sweeps < 0 ? "" : std::to_string(r.sweeps))
@@ -725,6 +725,7 @@ int run_report(Args& args, int argc, char** argv) {
             r.rms = e.rms;
             r.net_rms = e.net_rms;
             r.max = e.max;
+            r.median = e.median;
         }
     size_t unmatched = 0;  // bake values only: the reference curve's NaNs are its exclusions
     for (const Row& r : rows)

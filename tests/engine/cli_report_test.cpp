@@ -109,7 +109,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     ASSERT_GE(lines.size(), 2u);
     EXPECT_EQ(lines[0],
               "method,eps,seconds,rms_rel_error,max_rel_error,links,elements,rays,peak_mb,sweeps,"
-              "rms_rel_error_net");
+              "rms_rel_error_net,median_rel_error");
     std::map<std::string, int> per_method;
     size_t rows = 0;
     for (size_t i = 1; i < lines.size(); ++i) {
@@ -117,14 +117,16 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
         SCOPED_TRACE(lines[i]);
         ++rows;
         const std::vector<std::string> f = split(lines[i], ',');
-        ASSERT_EQ(f.size(), 11u);
+        ASSERT_EQ(f.size(), 12u);
         ++per_method[f[0]];
         const bool reference = f[0].rfind("reference_spp_", 0) == 0;
-        for (size_t c : {2u, 3u, 4u, 7u, 8u, 10u})
+        for (size_t c : {2u, 3u, 4u, 7u, 8u, 10u, 11u})
             EXPECT_TRUE(finite_number(f[c])) << "column " << c;
         EXPECT_GT(std::strtod(f[3].c_str(), nullptr), 0.0);
         // The reference's noise removed can only lower the error.
         EXPECT_LE(std::strtod(f[10].c_str(), nullptr), std::strtod(f[3].c_str(), nullptr));
+        // No more than the largest.
+        EXPECT_LE(std::strtod(f[11].c_str(), nullptr), std::strtod(f[4].c_str(), nullptr));
         if (reference) {
             EXPECT_EQ(f[1], "");
             EXPECT_EQ(f[5], "");

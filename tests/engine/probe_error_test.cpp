@@ -26,6 +26,7 @@ TEST(ProbeError, RelativeRmsAndMaxOverTheChannelSums) {
     EXPECT_EQ(e.dark, 0u);
     EXPECT_NEAR(e.rms, std::sqrt(0.05 / 3), 1e-6);
     EXPECT_NEAR(e.max, 0.2, 1e-6);
+    EXPECT_NEAR(e.median, 0.1, 1e-6);  // of 0, 0.1, 0.2
     EXPECT_NEAR(e.net_rms, e.rms, 1e-12);  // an exact reference: nothing to remove
     EXPECT_EQ(e.noise, 0.0);
 }
@@ -42,6 +43,7 @@ TEST(ProbeError, DarkProbesDoNotDominate) {
     EXPECT_EQ(e.dark, 1u);
     EXPECT_NEAR(e.rms, 0.01, 1e-6);
     EXPECT_NEAR(e.max, 0.01, 1e-6);
+    EXPECT_NEAR(e.median, 0.01, 1e-6);
 }
 
 TEST(ProbeError, TheThresholdIsOnePercentOfTheMean) {
@@ -55,6 +57,7 @@ TEST(ProbeError, TheThresholdIsOnePercentOfTheMean) {
     EXPECT_EQ(e.dark, 1u);
     EXPECT_NEAR(e.max, 1.0, 1e-5);
     EXPECT_NEAR(e.rms, std::sqrt(1.0 / 3.0), 1e-5);
+    EXPECT_NEAR(e.median, 0.0, 1e-6);  // of 0, 0, 1
 }
 
 TEST(ProbeError, TheReferenceNoiseIsRemovedInQuadrature) {
@@ -69,6 +72,13 @@ TEST(ProbeError, TheReferenceNoiseIsRemovedInQuadrature) {
     // Noise larger than the error: floored at 0, not NaN.
     const std::vector<Vec3f> exact(10, Vec3f{2, 2, 2});
     EXPECT_EQ(probe_errors(exact, ref).net_rms, 0.0);
+}
+
+TEST(ProbeError, MedianOfAnEvenCountIsTheMeanOfTheMiddleTwo) {
+    const std::vector<ReferenceValue> ref(4, reference(1.0f));
+    // Errors 0.4, -0.1, 0.3, 0 (magnitudes sorted 0, 0.1, 0.3, 0.4): median 0.2.
+    const std::vector<Vec3f> values{Vec3f(1.4f), Vec3f(0.9f), Vec3f(1.3f), Vec3f(1.0f)};
+    EXPECT_NEAR(probe_errors(values, ref).median, 0.2, 1e-6);
 }
 
 TEST(ProbeError, ExcludedAndNonFiniteAreSkipped) {

@@ -32,6 +32,8 @@ struct ProbeErrorStats {
     double rms = NAN;      // relative RMS over the scored probes, the reference's noise included
     double net_rms = NAN;  // the same with the reference's noise removed in quadrature
     double max = NAN;      // the largest |relative error| over the scored probes
+    double median = NAN;   // the median |relative error| over them: the typical probe, where a
+                           // few probes at a sharp feature can dominate the RMS
     double noise = NAN;    // RMS of the reference's relative standard error over them
     size_t scored = 0;     // probes in the statistics
     size_t dark = 0;       // probes left out as dark (finite values only)
