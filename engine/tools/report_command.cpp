@@ -52,7 +52,7 @@ constexpr std::string_view kUsageHead =
     "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
     "                    side the bake outputs (default 200)\n"
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
-    "                    own curve traces 16, 64, 256, 1024 and 4096 paths (those at most a\n"
+    "                    own curve traces 16, 64, 256, ... paths (powers of 4 up to a\n"
     "                    quarter of this)\n"
     "  --seed            random seed of the probes and the reference (default 1)\n"
     "  --methods         the methods to bake, from the list above (default all); e.g. error\n"
@@ -696,8 +696,8 @@ int run_report(Args& args, int argc, char** argv) {
     Expected<PathTracer> tracer = PathTracer::create(scene, light->sky);
     if (!tracer) return failed(tracer.status());
     std::vector<Row> reference_rows;
-    for (int spp : {16, 64, 256, 1024, 4096}) {
-        if (4 * spp > o.reference_spp) continue;  // too close to the reference to judge
+    // Powers of 4 up to a quarter of the reference (closer ones are too close to judge).
+    for (int spp = 16; 4LL * spp <= o.reference_spp; spp *= 4) {
         ReferenceSettings settings;
         settings.samples_per_probe = spp;
         settings.seed = o.seed + 1;

@@ -202,18 +202,19 @@ TEST_F(CliReportTest, MethodsSelectTheBakes) {
     const fs::path out = path("methods out");
     const ProcessResult r =
         run({"report", scene.string(), "--eps-list", "0.3", "--probes", "20", "--reference-spp",
-             "64", "--methods", "jacobi,error", "--no-stability", "--quiet", "--out", out.string()});
+             "1024", "--methods", "jacobi,error", "--no-stability", "--quiet", "--out", out.string()});
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     std::map<std::string, int> per_method;
     for (const std::string& line : split(read_text(out / "error_vs_time.csv"), '\n'))
         if (!line.empty()) ++per_method[split(line, ',')[0]];
     // The header, the two methods at one eps (in the report's own order) with the product's
-    // baked-mesh line, the reference curve.
-    EXPECT_EQ(per_method.size(), 5u);
+    // baked-mesh line, the reference curve at powers of 4 up to a quarter of 1024.
+    EXPECT_EQ(per_method.size(), 7u);
     EXPECT_EQ(per_method["error"], 1);
     EXPECT_EQ(per_method["error_baked"], 1);
     EXPECT_EQ(per_method["jacobi"], 1);
-    EXPECT_EQ(per_method["reference_spp_16"], 1);
+    for (const char* curve : {"reference_spp_16", "reference_spp_64", "reference_spp_256"})
+        EXPECT_EQ(per_method[curve], 1) << curve;
     const std::string md = read_text(out / "report.md");
     EXPECT_TRUE(contains(md, "| jacobi |")) << md;
     for (const char* absent : {"| bf |", "| isotropic |", "| quadratic |", "BF refinement"})
