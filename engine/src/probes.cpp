@@ -214,25 +214,39 @@ Vec3f probe_irradiance(const RadiositySolution& solution, uint32_t triangle, con
     return solution.irradiance[leaf_element_at(solution.elements, triangle, point)];
 }
 
-ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
-                             const RadiositySolution& solution, const std::vector<Probe>& probes,
-                             const FinalGather* gather) {
+namespace {
+
+// Each probe's nearest facing point, then value(i, point) for it: an optional, empty when the
+// probe has no value there. Probes without one are NaN and counted as unmatched. Each probe is
+// independent (and a gather seeds by its index): the same values on any thread count.
+template <class Value>
+ProbeResults at_facing_points(const Scene& scene, const ClusterTree& tree,
+                              const std::vector<Probe>& probes, const Value& value) {
     ProbeResults out;
     out.irradiance.assign(probes.size(), Vec3f(std::numeric_limits<float>::quiet_NaN()));
     std::vector<uint8_t> matched(probes.size(), 0);
-    // Each probe is independent and seeded by its index: the same values on any thread count.
     tbb::parallel_for(size_t(0), probes.size(), [&](size_t i) {
         const std::optional<FacingPoint> hit = nearest_facing_point(scene, tree, probes[i]);
         if (!hit) return;
+        const std::optional<Vec3f> h = value(i, *hit);
+        if (!h) return;
         matched[i] = 1;
-        out.irradiance[i] =
-            gather ? gather->irradiance(Vec3f{float(hit->point.x), float(hit->point.y),
-                                                   float(hit->point.z)},
-                                             hit->triangle, i)
-                   : probe_irradiance(solution, hit->triangle, hit->point);
+        out.irradiance[i] = *h;
     });
     out.unmatched = size_t(std::count(matched.begin(), matched.end(), uint8_t(0)));
     return out;
+}
+
+}  // namespace
+
+ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
+                             const RadiositySolution& solution, const std::vector<Probe>& probes,
+                             const FinalGather* gather) {
+    return at_facing_points(scene, tree, probes, [&](size_t i, const FacingPoint& hit) {
+        const Vec3f x{float(hit.point.x), float(hit.point.y), float(hit.point.z)};
+        return std::optional<Vec3f>(gather ? gather->irradiance(x, hit.triangle, i)
+                                           : probe_irradiance(solution, hit.triangle, hit.point));
+    });
 }
 
 ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTree& tree,
@@ -254,13 +268,8 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
             if (object.element[t] < element_count) shown[fill[object.element[t]]++] = {o, t};
     }
 
-    ProbeResults out;
-    out.irradiance.assign(probes.size(), Vec3f(std::numeric_limits<float>::quiet_NaN()));
-    std::vector<uint8_t> matched(probes.size(), 0);
-    tbb::parallel_for(size_t(0), probes.size(), [&](size_t i) {
-        const std::optional<FacingPoint> hit = nearest_facing_point(scene, tree, probes[i]);
-        if (!hit) return;
-        const uint32_t leaf = leaf_element_at(solution.elements, hit->triangle, hit->point);
+    return at_facing_points(scene, tree, probes, [&](size_t, const FacingPoint& hit) {
+        const uint32_t leaf = leaf_element_at(solution.elements, hit.triangle, hit.point);
         // The leaf's refined triangle that holds the point best (the largest smallest
         // barycentric coordinate: inside if >= 0; the nearest when rounding puts it outside).
         double best = -INFINITY;
@@ -269,7 +278,7 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
             const RefinedObject& object = refined.objects[shown[k].first];
             const std::array<uint32_t, 3>& v = object.triangles[shown[k].second];
             std::array<double, 3> w = barycentric(
-                hit->point, to_double(object.vertices[v[0]].position),
+                hit.point, to_double(object.vertices[v[0]].position),
                 to_double(object.vertices[v[1]].position), to_double(object.vertices[v[2]].position));
             const double inside = std::min({w[0], w[1], w[2]});
             if (!(inside > best)) continue;
@@ -280,12 +289,8 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
             for (int c = 0; c < 3; ++c)
                 value += max(object.irradiance[v[c]], Vec3f{}) * float(w[c] / sum);
         }
-        if (best == -INFINITY) return;
-        matched[i] = 1;
-        out.irradiance[i] = value;
+        return best == -INFINITY ? std::nullopt : std::optional<Vec3f>(value);
     });
-    out.unmatched = size_t(std::count(matched.begin(), matched.end(), uint8_t(0)));
-    return out;
 }
 
 std::string format_probe_values(const std::vector<Vec3f>& irradiance) {

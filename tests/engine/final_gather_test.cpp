@@ -27,10 +27,10 @@ struct Solved {
     std::optional<RadiositySolution> solution;  // refers to scene and tree
 };
 
-// A deliberately coarse solve (eps 0.3), so that leaf values are far from point values.
-std::unique_ptr<Solved> solve_coarse(bool blocker) {
+// `scene` solved at eps, with Embree visibility.
+std::unique_ptr<Solved> solve(Scene scene, double eps) {
     auto out = std::make_unique<Solved>();
-    out->scene = testing::floor_under_emitter(8, blocker);  // see test_scenes.h
+    out->scene = std::move(scene);
     Expected<ClusterTree> tree = build_cluster_tree(out->scene);
     EXPECT_TRUE(tree);
     out->tree = std::move(*tree);
@@ -38,12 +38,17 @@ std::unique_ptr<Solved> solve_coarse(bool blocker) {
     EXPECT_TRUE(visibility);
     out->visibility = std::move(*visibility);
     RadiositySettings settings;
-    settings.eps = 0.3;
+    settings.eps = eps;
     settings.visibility = out->visibility.get();
     Expected<RadiositySolution> solution = solve_radiosity(out->scene, out->tree, settings);
     EXPECT_TRUE(solution) << solution.status().to_string();
     out->solution.emplace(std::move(*solution));
     return out;
+}
+
+// A deliberately coarse solve (eps 0.3), so that leaf values are far from point values.
+std::unique_ptr<Solved> solve_coarse(bool blocker) {
+    return solve(testing::floor_under_emitter(8, blocker), 0.3);  // see test_scenes.h
 }
 
 std::vector<Probe> floor_probes(double x_from, double x_to, double z, int count) {
@@ -145,20 +150,8 @@ TEST(FinalGather, SeesNothingOfItsSurfacesTwin) {
     input.objects[0].triangle_count = uint32_t(input.triangle_count());
     ASSERT_GT(dot(input.normal[0], up), 0.99f);
 
-    auto s = std::make_unique<Solved>();
-    s->scene = make_two_sided_scene(input).scene;
-    Expected<ClusterTree> tree = build_cluster_tree(s->scene);
-    ASSERT_TRUE(tree);
-    s->tree = std::move(*tree);
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(s->scene);
-    ASSERT_TRUE(visibility);
-    s->visibility = std::move(*visibility);
-    RadiositySettings settings;
-    settings.eps = 0.05;
-    settings.visibility = s->visibility.get();
-    Expected<RadiositySolution> solution = solve_radiosity(s->scene, s->tree, settings);
-    ASSERT_TRUE(solution) << solution.status().to_string();
-    s->solution.emplace(std::move(*solution));
+    const std::unique_ptr<Solved> s = solve(make_two_sided_scene(input).scene, 0.05);
+    ASSERT_TRUE(s->solution.has_value());
 
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
     const Vec3f lamp_corners[4] = {top, top + v * 0.4f, top + (u + v) * 0.4f, top + u * 0.4f};
