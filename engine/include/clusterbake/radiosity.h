@@ -45,9 +45,10 @@
 // lamp's light, and the gap's inter-reflection (amplification 3.4) makes it 15-20% dark.
 // Taking over-coverage from the inherited links first fixes the gap (within 3%) and brings the
 // black-wall balance to 0.1%, but was measured to raise the Cornell box's RMS error from 0.046
-// to 0.052 at the default eps: it uncovers a 3% surplus elsewhere, which shrinks with the
-// minimum element area (likely elements that straddle the lamp's edge and spread the gap's
-// radiosity into the room), and which the dark gap was hiding.
+// to 0.052 at the default eps (and, measured again after the form-factor fix for coincident
+// twins, from 2.2% to 3.6%, docs/report/cornell's probes): it uncovers a 3% surplus elsewhere,
+// which shrinks with the minimum element area (likely elements that straddle the lamp's edge
+// and spread the gap's radiosity into the room), and which the dark gap was hiding.
 //
 // Stiff convergence: after each Gauss-Seidel sweep an ambient term (Cohen et al. 1988) adds the
 // light still under way, estimated from the sweep's change (radiosity.cpp, ambient_term), and a
