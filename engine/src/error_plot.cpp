@@ -161,8 +161,11 @@ Expected<ImageRgb8> draw_error_plot(std::span<const PlotSeries> series,
               options.height - kTextHeight - 10, options.x_label, kInk);
     draw_text(image, 10, (top + bottom + text_width(options.y_label)) / 2, options.y_label, kInk,
               /*vertical=*/true);
+    // Centred on the image, not the plot area, and never starting left of the margin: a long
+    // title was cut at both ends.
     if (!options.title.empty())
-        draw_text(image, (left + right - text_width(options.title)) / 2, 12, options.title, kInk);
+        draw_text(image, std::max(4, (options.width - text_width(options.title)) / 2), 12,
+                  options.title, kInk);
 
     // The series: polylines with a square marker on every point.
     const Clip clip{left + 2, top, right, bottom};

@@ -784,8 +784,8 @@ int run_report(Args& args, int argc, char** argv) {
         series.push_back(std::move(s));
     }
     ErrorPlotOptions plot_options;
-    plot_options.title = "relative RMS error of H against the path tracer (" +
-                         std::to_string(o.reference_spp) + " spp, its noise removed)";
+    plot_options.title = "RMS error of H vs the path tracer (" + std::to_string(o.reference_spp) +
+                         " spp, its noise removed)";
     Expected<ImageRgb8> plot = draw_error_plot(series, plot_options);
     if (!plot) return failed(plot.status());
     if (Status s = write_png(*plot, png_path); !s) return failed(s);
