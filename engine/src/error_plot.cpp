@@ -122,7 +122,8 @@ Expected<ImageRgb8> draw_error_plot(std::span<const PlotSeries> series,
 
     // The plot area: room on the left for the y labels, below for the x labels.
     // On the right, room for half of a last decade label such as "1000".
-    const int left = 40 + text_width("0.001") + 10, right = options.width - 20 - text_width("1000") / 2;
+    const int left = 40 + text_width("0.001") + 10;
+    const int right = options.width - 20 - text_width("1000") / 2;
     const int top = options.title.empty() ? 20 : 20 + kTextHeight + 10;
     const int bottom = options.height - (kTextHeight * 2 + 30);
     const auto px = [&](double log_x) { return left + (log_x - x_lo) / (x_hi - x_lo) * (right - left); };
