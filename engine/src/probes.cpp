@@ -277,9 +277,8 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
         for (uint32_t k = first[leaf]; k < first[leaf + 1]; ++k) {
             const RefinedObject& object = refined.objects[shown[k].first];
             const std::array<uint32_t, 3>& v = object.triangles[shown[k].second];
-            std::array<double, 3> w = barycentric(
-                hit.point, to_double(object.vertices[v[0]].position),
-                to_double(object.vertices[v[1]].position), to_double(object.vertices[v[2]].position));
+            const auto corner = [&](int c) { return to_double(object.vertices[v[c]].position); };
+            std::array<double, 3> w = barycentric(hit.point, corner(0), corner(1), corner(2));
             const double inside = std::min({w[0], w[1], w[2]});
             if (!(inside > best)) continue;
             best = inside;

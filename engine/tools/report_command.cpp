@@ -562,7 +562,8 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
        << number(scoring.noise)
        << ": included in rms_rel_error, removed in quadrature from rms_rel_error_net.\n";
     md << "- seconds: the hierarchy build, the Embree scene, the solve and the final gather at "
-          "the probes (final_gather.h; for error_baked the refined output mesh instead); rays: shadow_rays + direct_rays + the gather's (bakes), "
+          "the probes (final_gather.h; for error_baked the refined output mesh instead); "
+          "rays: shadow_rays + direct_rays + the gather's (bakes), "
           "all traced rays (reference); "
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
     md << "\n";
@@ -756,7 +757,8 @@ int run_report(Args& args, int argc, char** argv) {
     if (Status s = write_text(csv_path, csv_text(rows)); !s) return failed(s);
     written.push_back(csv_path);
     const std::string probes_path = (dir / "probes.csv").string();
-    if (Status s = write_text(probes_path, probes_csv_text(probes, ref, rows)); !s) return failed(s);
+    if (Status s = write_text(probes_path, probes_csv_text(probes, ref, rows)); !s)
+        return failed(s);
     written.push_back(probes_path);
 
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
@@ -774,7 +776,8 @@ int run_report(Args& args, int argc, char** argv) {
     {
         PlotSeries s{kBakedLine, {}, {140, 86, 75}};
         for (const Row& r : rows)
-            if (r.method == kBakedLine && r.net_rms > 0.0) s.points.push_back({r.seconds, r.net_rms});
+            if (r.method == kBakedLine && r.net_rms > 0.0)
+                s.points.push_back({r.seconds, r.net_rms});
         if (!s.points.empty()) series.push_back(std::move(s));
     }
     if (!reference_rows.empty()) {

@@ -185,7 +185,8 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
                              "isotropic clusters", "Jacobi iteration", "every pair of input",
                              "nproc", "--eps-list 0.3,0.1", "## Time to reach an error",
                              "| reference / error |", "| reference / error_baked |",
-                             "| error_baked |", "read off the baked output", "| 10% | 5% | 2% | 1% |",
+                             "| error_baked |", "read off the baked output",
+                             "| 10% | 5% | 2% | 1% |",
                              "rms_rel_error_net", "left out as dark"})
         EXPECT_TRUE(contains(md, part)) << part << "\n" << md;
     EXPECT_FALSE(contains(md, "Not measured")) << md;  // every method ran on this small scene
@@ -202,7 +203,8 @@ TEST_F(CliReportTest, MethodsSelectTheBakes) {
     const fs::path out = path("methods out");
     const ProcessResult r =
         run({"report", scene.string(), "--eps-list", "0.3", "--probes", "20", "--reference-spp",
-             "1024", "--methods", "jacobi,error", "--no-stability", "--quiet", "--out", out.string()});
+             "1024", "--methods", "jacobi,error", "--no-stability", "--quiet", "--out",
+             out.string()});
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     std::map<std::string, int> per_method;
     for (const std::string& line : split(read_text(out / "error_vs_time.csv"), '\n'))

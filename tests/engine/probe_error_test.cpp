@@ -62,7 +62,8 @@ TEST(ProbeError, TheThresholdIsOnePercentOfTheMean) {
 
 TEST(ProbeError, TheReferenceNoiseIsRemovedInQuadrature) {
     // Relative errors of 5% each against a reference with 3% relative standard error (of the
-    // channel sum 3h: per channel se = h * 0.03 * sqrt(3), summed in quadrature): net = sqrt(0.05^2 - 0.03^2) = 0.04.
+    // channel sum 3h: per channel se = h * 0.03 * sqrt(3), summed in quadrature):
+    // net = sqrt(0.05^2 - 0.03^2) = 0.04.
     const std::vector<ReferenceValue> ref(10, reference(2.0f, 2.0f * 0.03f * std::sqrt(3.0f)));
     const std::vector<Vec3f> values(10, Vec3f{2.1f, 2.1f, 2.1f});
     const ProbeErrorStats e = probe_errors(values, ref);

@@ -268,7 +268,8 @@ TEST(ProbesIrradiance, BakedValuesInterpolateTheRefinedMesh) {
     Expected<RadiositySolution> solution = solve_radiosity(scene, tree, settings);
     ASSERT_TRUE(solution) << solution.status().to_string();
     std::vector<uint32_t> roots(scene.triangle_count());
-    for (uint32_t t = 0; t < roots.size(); ++t) roots[t] = solution->elements.element_of_triangle(t);
+    for (uint32_t t = 0; t < roots.size(); ++t)
+        roots[t] = solution->elements.element_of_triangle(t);
     Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, roots);
     ASSERT_TRUE(refined) << refined.status().to_string();
     ASSERT_EQ(refined->objects.size(), 1u);
