@@ -5,12 +5,6 @@
 #include <vector>
 
 namespace clusterbake {
-namespace {
-
-double channel_sum(Vec3f v) { return double(v.x) + v.y + v.z; }
-
-}  // namespace
-
 ProbeErrorStats probe_errors(std::span<const Vec3f> values,
                              std::span<const ReferenceValue> reference) {
     double mean = 0.0;
@@ -38,10 +32,9 @@ ProbeErrorStats probe_errors(std::span<const Vec3f> values,
             continue;
         }
         const double e = (channel_sum(h) - ref) / ref;
-        const Vec3f& s = r.standard_error;
-        const double se2 = double(s.x) * s.x + double(s.y) * s.y + double(s.z) * s.z;
+        const double se = channel_sum_standard_error(r.standard_error) / ref;
         squared += e * e;
-        noise += se2 / (ref * ref);
+        noise += se * se;
         worst = std::max(worst, std::fabs(e));
         magnitudes.push_back(std::fabs(e));
         ++out.scored;

@@ -546,6 +546,14 @@ Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const RadiositySolu
                               solution.irradiance, solution.radiosity);
 }
 
+std::vector<uint32_t> root_elements(const ElementHierarchy& elements,
+                                    std::span<const uint32_t> triangles) {
+    std::vector<uint32_t> roots(triangles.size());
+    for (size_t i = 0; i < triangles.size(); ++i)
+        roots[i] = elements.element_of_triangle(triangles[i]);
+    return roots;
+}
+
 RefinedWorldScene refined_world_scene(const Scene& input, const RefinedMesh& refined) {
     // A refined mesh of another scene is a caller bug.
     CB_CHECK_EQ(refined.objects.size(), input.objects.size());

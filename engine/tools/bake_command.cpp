@@ -417,9 +417,7 @@ int run_bake(Args& args) {
     if (!original) return failed(original.status());
     const bool radiance = o.output == ExportOptions::Output::kRadiance;
     const std::vector<uint32_t> sides = output_sides(two_sided, solution->triangle_irradiances());
-    std::vector<uint32_t> output_element(sides.size());
-    for (uint32_t t = 0; t < sides.size(); ++t)
-        output_element[t] = solution->elements.element_of_triangle(sides[t]);
+    const std::vector<uint32_t> output_element = root_elements(solution->elements, sides);
     ExportOptions export_options;
     export_options.output = o.output;
     export_options.exposure = float(o.exposure);

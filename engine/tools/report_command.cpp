@@ -99,8 +99,9 @@ struct Method {
         s.initial_linking = linking;
     }
 };
-// The product's bake read off its output mesh instead of gathered at the probes (a curve of its
-// own, not a solver variant: the same bakes as `error`).
+// The product's method line, and its bakes read off the output mesh instead of gathered at the
+// probes (a curve of its own, not a solver variant: the same bakes).
+constexpr std::string_view kProductLine = "error";
 constexpr const char* kBakedLine = "error_baked";
 constexpr const char* kBakedWhat =
     "the same bakes as `error`, but each probe's value read off the baked output (the refined "
@@ -108,8 +109,8 @@ constexpr const char* kBakedWhat =
     "shows) instead of gathered at the probe; seconds without the gather, with the mesh";
 
 const Method kMethods[] = {
-    {"error", "the product: error-driven oracle, directional clusters, Gauss-Seidel, one root "
-              "self-link"},
+    {kProductLine.data(), "the product: error-driven oracle, directional clusters, Gauss-Seidel, "
+                          "one root self-link"},
     {"bf", "BF refinement instead of the error-driven oracle", RadiositySettings::Oracle::kBf},
     {"isotropic", "isotropic clusters (one average intensity and irradiance per cluster, "
                   "Smits et al. 1994) instead of directional transfer",
@@ -252,10 +253,8 @@ Expected<Bake> bake(const Scene& input, const TwoSidedScene& two_sided, const Sk
     if (probes.empty()) probes = place(sides);
     if (as_baked) {
         const auto mesh_start = std::chrono::steady_clock::now();
-        std::vector<uint32_t> roots(sides.size());
-        for (uint32_t t = 0; t < sides.size(); ++t)
-            roots[t] = solution->elements.element_of_triangle(sides[t]);
-        Expected<RefinedMesh> refined = build_refined_mesh(input, *solution, roots);
+        Expected<RefinedMesh> refined =
+            build_refined_mesh(input, *solution, root_elements(solution->elements, sides));
         if (!refined) return refined.status();
         out.baked_values =
             evaluate_probes_on_refined_mesh(scene, *tree, *solution, *refined, probes).irradiance;
@@ -303,18 +302,15 @@ std::string probes_csv_text(const std::vector<Probe>& probes,
     for (size_t i = 0; i < probes.size() && i < reference.size(); ++i) {
         const Probe& p = probes[i];
         const ReferenceValue& v = reference[i];
-        const Vec3f& se = v.standard_error;
         out += std::to_string(i);
         for (double c : {p.position.x, p.position.y, p.position.z, p.normal.x, p.normal.y,
                          p.normal.z})
             out += "," + number(c);
         out += std::string(",") + (v.excluded ? "1" : "0") + "," +
-               number(double(v.irradiance.x) + v.irradiance.y + v.irradiance.z) + "," +
-               number(std::sqrt(double(se.x) * se.x + double(se.y) * se.y + double(se.z) * se.z));
-        for (const Row& r : rows) {
-            const Vec3f h = i < r.values.size() ? r.values[i] : Vec3f{NAN, NAN, NAN};
-            out += "," + number(double(h.x) + h.y + h.z);
-        }
+               number(channel_sum(v.irradiance)) + "," +
+               number(channel_sum_standard_error(v.standard_error));
+        for (const Row& r : rows)
+            out += "," + number(i < r.values.size() ? channel_sum(r.values[i]) : NAN);
         out += "\n";
     }
     return out;
@@ -459,7 +455,7 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
     std::vector<std::string> names;
     for (const Method& m : kMethods) {
         names.push_back(m.name);
-        if (names.back() == "error") names.push_back(kBakedLine);
+        if (names.back() == kProductLine) names.push_back(kBakedLine);
     }
     names.push_back("reference");
     auto curve_of = [&](const std::string& name) {
@@ -496,7 +492,7 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
             r.seconds = time_to_reach(curve, kTargets[k], r.at_most);
             md << " | "
                << (r.seconds < 0 ? std::string("-") : (r.at_most ? "<= " : "") + number(r.seconds));
-            if (name == "error") ours[k] = r;
+            if (name == kProductLine) ours[k] = r;
             if (name == kBakedLine) baked[k] = r;
             if (name == "reference") reference[k] = r;
         }
@@ -517,7 +513,7 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
         }
         md << " |\n";
     };
-    ratio_row("error", ours);
+    ratio_row(std::string(kProductLine), ours);
     ratio_row(kBakedLine, baked);
     md << "\n";
     md << "The error issue's goal is a ratio of at least 10 at 2%.\n\n";
@@ -548,7 +544,7 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
     for (const Method& m : kMethods) {
         if (!selected(o, m)) continue;
         md << "  - `" << m.name << "`: " << m.what << "\n";
-        if (std::string_view(m.name) == "error")
+        if (m.name == kProductLine)
             md << "  - `" << kBakedLine << "`: " << kBakedWhat << "\n";
     }
     md << "  - `reference_spp_N`: the path tracer at N paths per probe (another seed) against "
@@ -664,7 +660,7 @@ int run_report(Args& args, int argc, char** argv) {
         }
         for (double eps : o.eps_list) {
             // The product's line also reads the probes off its baked output mesh.
-            const bool as_baked = std::string_view(method.name) == "error";
+            const bool as_baked = method.name == kProductLine;
             Expected<Bake> b = bake(scene, two_sided, light->sky, eps, method, as_baked, probes,
                                     place, bar.progress());
             if (!b) return failed(b.status());

@@ -267,10 +267,10 @@ TEST(ProbesIrradiance, BakedValuesInterpolateTheRefinedMesh) {
     settings.eps = 0.002;
     Expected<RadiositySolution> solution = solve_radiosity(scene, tree, settings);
     ASSERT_TRUE(solution) << solution.status().to_string();
-    std::vector<uint32_t> roots(scene.triangle_count());
-    for (uint32_t t = 0; t < roots.size(); ++t)
-        roots[t] = solution->elements.element_of_triangle(t);
-    Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, roots);
+    std::vector<uint32_t> sides(scene.triangle_count());  // one-sided: each its own side
+    for (uint32_t t = 0; t < sides.size(); ++t) sides[t] = t;
+    Expected<RefinedMesh> refined =
+        build_refined_mesh(scene, *solution, root_elements(solution->elements, sides));
     ASSERT_TRUE(refined) << refined.status().to_string();
     ASSERT_EQ(refined->objects.size(), 1u);
     const RefinedObject& object = refined->objects[0];

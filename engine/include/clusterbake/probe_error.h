@@ -28,6 +28,13 @@ namespace clusterbake {
 
 inline constexpr double kDarkProbeFraction = 0.01;
 
+// The scalar a probe is scored by: H summed over the channels; and its standard error from
+// independent per-channel standard errors (summed in quadrature).
+inline double channel_sum(Vec3f h) { return double(h.x) + h.y + h.z; }
+inline double channel_sum_standard_error(Vec3f se) {
+    return std::sqrt(double(se.x) * se.x + double(se.y) * se.y + double(se.z) * se.z);
+}
+
 struct ProbeErrorStats {
     double rms = NAN;      // relative RMS over the scored probes, the reference's noise included
     double net_rms = NAN;  // the same with the reference's noise removed in quadrature

@@ -105,6 +105,12 @@ Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const ElementHierar
                                          std::span<const Vec3f> irradiance,
                                          std::span<const Vec3f> radiosity = {});
 
+// Per entry of `triangles` (triangles of the solved scene, such as output_sides() in
+// two_sided.h gives per input triangle), the element whose subtree covers it: the
+// root_element_of_triangle that build_refined_mesh takes.
+std::vector<uint32_t> root_elements(const ElementHierarchy& elements,
+                                    std::span<const uint32_t> triangles);
+
 // The same from a solution: its elements, irradiance and radiosity.
 Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const RadiositySolution& solution,
                                          std::span<const uint32_t> root_element_of_triangle);
