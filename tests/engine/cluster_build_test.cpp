@@ -2,8 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstring>
+#include <thread>
 #include <numeric>
 
 #include "clusterbake/hierarchy_stats.h"
@@ -161,6 +164,27 @@ TEST(ClusterBuild, ProgressReachesOne) {
     ASSERT_TRUE(build_cluster_tree(scene, sequential, &progress));
     EXPECT_TRUE(monotone);
     EXPECT_DOUBLE_EQ(last, 1.0);
+}
+
+TEST(ClusterBuild, ParallelProgressCallsNeverOverlap) {
+    // The parallel build reports from its workers; Progress serialises the calls, so a callback
+    // with state of its own (the CLI's progress bar) needs no lock. Without that, two workers
+    // inside the callback at once raced on the bar's string (an ASan report in CI).
+    const Scene scene = testing::make_box_grid(24, 24, 2);
+    ASSERT_GT(scene.triangle_count(), 4096u * 4);  // several parallel subtrees
+    std::atomic<int> inside{0};
+    std::atomic<int> overlaps{0}, calls{0};
+    Progress progress([&](std::string_view, double) {
+        if (inside.fetch_add(1) != 0) ++overlaps;
+        ++calls;
+        std::this_thread::sleep_for(std::chrono::microseconds(200));  // widen the window
+        inside.fetch_sub(1);
+    });
+    BuildSettings parallel;
+    parallel.threads = 4;
+    ASSERT_TRUE(build_cluster_tree(scene, parallel, &progress));
+    EXPECT_GT(calls.load(), 4);
+    EXPECT_EQ(overlaps.load(), 0);
 }
 
 TEST(HierarchyStats, ObjectCoherenceIsOneForSeparatedObjects) {
