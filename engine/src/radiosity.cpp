@@ -36,6 +36,17 @@ constexpr double kMinReceiverWeight = 0.25;
 // The energy normalisation (see radiosity.h) raises an enclosed leaf's gathered irradiance by
 // at most this factor; beyond it the links are too far off for a rescale to be trusted.
 constexpr float kMaxNormalisation = 1.5f;
+// Sharp changes below the minimum element area (radiosity.h, "Sharp changes"). A leaf's
+// siblings differ sharply when their B spans more than kSharpRelative of the largest and more
+// than kSharpAbsolute times the refinement threshold; a leaf straddles a near contact when
+// segments along its normal, kContactReach times its size long, from its corners and centre
+// disagree on whether something blocks them. Measured on the Cornell box of ../shared (eps
+// 0.01, docs/report/cornell's probes against a 65536-path reference): relative 0.2 gave 1.8%
+// RMS, 0.5 gave 2.4%; an absolute floor of 30 or 100 gave the same (1.8%), and keeps small
+// differences of dim surfaces from splitting them.
+constexpr float kSharpRelative = 0.2f;
+constexpr double kSharpAbsolute = 30.0;
+constexpr float kContactReach = 2.0f;
 
 // Light that a receiving cluster passes down to its surfaces: an intensity (W/sr) leaving a
 // point. Each surface below weighs it by its own cosine and distance.
@@ -91,6 +102,7 @@ private:
         double total_area = 0.0;
         for (float a : scene_.area) total_area += a;
         min_area_ = float(settings_.min_area_fraction * total_area);
+        finest_area_ = std::ldexp(min_area_, -2 * settings_.sharp_change_levels);
         max_reflectance_ = 0.0;
         for (const Material& m : scene_.materials)
             max_reflectance_ = std::max(max_reflectance_, double(max_component(m.reflectance)));
@@ -103,6 +115,7 @@ private:
         direct_spread_.assign(n, 0.0f);
         enclosed_.assign(n, 0);
         normaliser_.assign(n, 1.0f);
+        inherited_normaliser_.assign(n, 1.0f);
         lit_.assign(n, 0);
         links_.assign(n, {});
     }
@@ -170,6 +183,7 @@ private:
         direct_spread_.resize(n);
         enclosed_.resize(n);
         normaliser_.resize(n);
+        inherited_normaliser_.resize(n);
         lit_.resize(n, 0);
         links_.resize(n);
         for (size_t e = old; e < n; ++e) {
@@ -182,11 +196,57 @@ private:
             direct_spread_[e] = 0.0f;
             enclosed_[e] = enclosed_[p];
             normaliser_[e] = normaliser_[p];
+            inherited_normaliser_[e] = inherited_normaliser_[p];
         }
     }
 
     bool splittable(uint32_t e) const {
-        return elements_.is_cluster(e) || elements_.area(e) * 0.25f >= min_area_;
+        if (elements_.is_cluster(e) || elements_.area(e) * 0.25f >= min_area_) return true;
+        // Below the minimum area only where light changes sharply at the leaf's own scale.
+        if (elements_.area(e) * 0.25f < finest_area_) return false;
+        return siblings_differ_sharply(e) || straddles_near_contact(e);
+    }
+
+    // Whether the B of e and its siblings spans a sharp change (kSharpRelative, kSharpAbsolute).
+    bool siblings_differ_sharply(uint32_t e) const {
+        if (e == 0) return false;
+        const uint32_t p = elements_.parent(e);
+        if (!elements_.is_surface(p)) return false;
+        float lo = INFINITY, hi = 0.0f;
+        for (uint32_t k = 0; k < elements_.child_count(p); ++k) {
+            const float b = max_component(radiosity_[elements_.child(p, k)]);
+            lo = std::min(lo, b);
+            hi = std::max(hi, b);
+        }
+        const float spread = hi - lo;
+        return spread > kSharpRelative * hi && spread > kSharpAbsolute * settings_.eps * scale_;
+    }
+
+    // Whether a surface lies close in front of part of e but not of all of it: the outline of
+    // a lamp hanging just below a ceiling, of a slab over a cavity, of a box standing on a
+    // floor. On one side of it the leaf is in a cavity, on the other open, and its B jumps
+    // there by as much as the cavity's inter-reflection makes. Computed once per element (its
+    // geometry never changes), on the refinement's serial path.
+    bool straddles_near_contact(uint32_t e) const {
+        if (!settings_.visibility) return false;
+        if (near_contact_.size() <= e) near_contact_.resize(elements_.size(), kUnknown);
+        if (near_contact_[e] != kUnknown) return near_contact_[e] == 1;
+        const std::array<Vec3f, 3>& c = elements_.corners(e);
+        const Vec3f n = elements_.normal(e);
+        const Vec3f centre = (c[0] + c[1] + c[2]) * (1.0f / 3.0f);
+        const Vec3f reach = n * (kContactReach * std::sqrt(elements_.area(e)));
+        const uint32_t t = elements_.triangle(e);
+        std::array<ShadowSegment, 4> segments;
+        for (int k = 0; k < 3; ++k) {
+            const Vec3f x = c[size_t(k)] + (centre - c[size_t(k)]) * 0.1f;  // just inside
+            segments[size_t(k)] = {x, x + reach, t, kNoTriangle};
+        }
+        segments[3] = {centre, centre + reach, t, kNoTriangle};
+        std::array<uint8_t, 4> open{};
+        settings_.visibility->visible(segments, open);
+        const int count = open[0] + open[1] + open[2] + open[3];
+        near_contact_[e] = (count > 0 && count < 4) ? 1 : 0;
+        return near_contact_[e] == 1;
     }
 
     double largest_radiosity() const {
@@ -491,6 +551,7 @@ private:
         const bool leaf = elements_.child_count(e) == 0;
         if (take_pending && leaf)
             for (const PendingLight& light : pending_) h += received(light, x, n);
+        const Vec3f inherited = h;  // at a leaf: all that its ancestors' links bring
         for (const Link& l : links_[e]) {
             if (l.coefficient == 0.0f) continue;
             if (elements_.is_surface(l.sender)) {
@@ -504,9 +565,14 @@ private:
         if (leaf) {
             if (pass == Pass::kCoverage) {
                 coverage_[e] = h.x;
+                inherited_coverage_[e] = inherited.x;
                 return;
             }
-            const Vec3f total = h * normaliser_[e] + direct_[e];
+            const float k_own = normaliser_[e], k_inherited = inherited_normaliser_[e];
+            const Vec3f gathered = k_own == k_inherited
+                                       ? h * k_own  // one factor: no rounding of a split sum
+                                       : (h - inherited) * k_own + inherited * k_inherited;
+            const Vec3f total = gathered + direct_[e];
             const Vec3f bn = emission(e) + reflectance(e) * total;
             const Vec3f change = bn - radiosity_[e];
             sweep_change_ = std::max(sweep_change_, double(max_component(max(change, -change))));
@@ -522,31 +588,49 @@ private:
     }
 
     // Energy normalisation (radiosity.h): from one coverage pass (every sender at B = 1), the
-    // factor that makes each enclosed leaf's links gather exactly all of its hemisphere, and
-    // that caps every other leaf's at all of it.
+    // factors that make each enclosed leaf's links gather exactly all of its hemisphere, and
+    // that cap every other leaf's at all of it: one for the leaf's own links, one for those it
+    // inherits from its ancestors.
     void normalise() {
         unit_.assign(elements_.size(), Vec3f(1.0f));
         coverage_.assign(elements_.size(), 0.0f);
+        inherited_coverage_.assign(elements_.size(), 0.0f);
+        inherited_normaliser_.resize(elements_.size(), 1.0f);
         row_sum_.assign(elements_.size(), 0.0f);
         sweep(Pass::kCoverage);
+        const bool inherited_first =
+            settings_.normalisation == RadiositySettings::Normalisation::kInheritedFirst;
         float lo = INFINITY, hi = 0.0f;
         size_t enclosed = 0;
         for (uint32_t e = 0; e < elements_.size(); ++e) {
             if (!is_leaf_surface(e)) continue;
             const float c = coverage_[e];
-            float k = 1.0f;
+            const float inherited = std::min(inherited_coverage_[e], c);
+            const float own = c - inherited;
+            float k_own = 1.0f, k_inherited = 1.0f;
             if (c > 0.0f) {
                 // Over-coverage is always removed in full (a leaf gathering more than its
-                // hemisphere is what lets a stiff or coarsely linked scene diverge); an
-                // enclosed leaf's under-coverage is made up by at most kMaxNormalisation.
+                // hemisphere is what lets a stiff or coarsely linked scene diverge): from the
+                // inherited links first, which are coarser than the leaf's own, or from all
+                // alike. An enclosed leaf's under-coverage is made up by at most
+                // kMaxNormalisation.
                 if (c > 1.0f) {
-                    k = 1.0f / c;
+                    if (!inherited_first) {
+                        k_own = k_inherited = 1.0f / c;
+                    } else if (own >= 1.0f) {
+                        k_own = 1.0f / own;
+                        k_inherited = 0.0f;
+                    } else {
+                        k_inherited = (1.0f - own) / inherited;
+                    }
                 } else if (enclosed_[e]) {
-                    k = std::min(1.0f / c, kMaxNormalisation);
+                    k_own = k_inherited = std::min(1.0f / c, kMaxNormalisation);
                 }
                 if (enclosed_[e]) ++enclosed;
             }
-            normaliser_[e] = k;
+            normaliser_[e] = k_own;
+            inherited_normaliser_[e] = k_inherited;
+            const float k = c > 0.0f ? (k_own * own + k_inherited * inherited) / c : 1.0f;
             row_sum_[e] = std::min(1.0f, k * c);
             lo = std::min(lo, k);
             hi = std::max(hi, k);
@@ -702,8 +786,13 @@ private:
     std::vector<float> direct_spread_;      // leaves: its spread over the element
     std::vector<uint8_t> enclosed_;         // leaves: no escape direction found
     std::vector<uint8_t> lit_;              // leaves: direct_ computed
-    std::vector<float> normaliser_;         // leaves: the energy normalisation factor
-    std::vector<float> coverage_;           // leaves: the last coverage pass
+    std::vector<float> normaliser_;         // leaves: the energy normalisation of own links
+    std::vector<float> inherited_normaliser_;  // leaves: that of the ancestors' links
+    std::vector<float> coverage_;           // leaves: the last coverage pass, all links
+    std::vector<float> inherited_coverage_; // leaves: its share from the ancestors' links
+    // Elements: whether they straddle a near contact (straddles_near_contact), or kUnknown.
+    static constexpr int8_t kUnknown = -1;
+    mutable std::vector<int8_t> near_contact_;
     std::vector<float> row_sum_;            // leaves: coverage after normalisation, <= 1
     std::vector<Vec3f> unit_;               // B = 1 everywhere, during a coverage pass
     std::vector<Vec3f> previous_;           // Jacobi: the B a sweep reads
@@ -712,6 +801,7 @@ private:
     std::vector<std::vector<Link>> links_;  // by receiver element
     std::vector<PendingLight> pending_;
     float min_area_ = 0.0f;
+    float finest_area_ = 0.0f;  // below min_area_ only at sharp changes (sharp_change_levels)
     double sweep_change_ = 0.0;
     double scale_ = 1.0;  // refinement_scale() of the current round
     int round_ = 0;       // the current refine <-> solve round
@@ -740,6 +830,8 @@ Status RadiositySettings::validate() const {
         return {StatusCode::kInvalidInput, "sky_samples must be in [1, 4096]"};
     if (!(max_seconds >= 0.0 && max_seconds <= 1e9))
         return {StatusCode::kInvalidInput, "max_seconds must be in [0, 1e9]"};
+    if (sharp_change_levels < 0 || sharp_change_levels > 8)
+        return {StatusCode::kInvalidInput, "sharp_change_levels must be in [0, 8]"};
     if (!is_valid_triangle_sample_count(form_factor_samples))
         return {StatusCode::kInvalidInput,
                 "form_factor_samples must be r * 4^k for r in {1, 3, 7, 12} (see sampling.h)"};

@@ -36,7 +36,7 @@ namespace clusterbake::cli {
 namespace {
 
 constexpr std::string_view kUsage =
-    "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf]\n"
+    "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf] [--sharp]\n"
     "                        [--mesh refined|original] [--output lighting|radiance]\n"
     "                        [--emission NAME=R,G,B]... [--emission-scale R,G,B]\n"
     "                        [--sky R,G,B] [--sky-exr FILE] [--exposure X] [--threads N]\n"
@@ -46,9 +46,13 @@ constexpr std::string_view kUsage =
     "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
     "  -o OUT.glb        the input with COLOR_0 and _IRRADIANCE per vertex (always a GLB)\n"
     "  --eps             refinement threshold in (0, 1], relative to the largest radiosity\n"
-    "                    (default 0.01; smaller is finer and slower)\n"
+    "                    (default 0.002; smaller is finer and slower)\n"
     "  --oracle          which links to refine: error = where the bounds on a link's transport\n"
     "                    are too far apart (default), bf = BF refinement (for comparison)\n"
+    "  --sharp           resolve sharp changes of light (a lamp hanging just below a ceiling):\n"
+    "                    inherited-first energy normalisation, and elements split up to 2\n"
+    "                    more times below the minimum area there; off by default, as it\n"
+    "                    loosens the energy balance of some stress cases (radiosity.h)\n"
     "  --mesh            refined = the solver's elements become the triangles, crack-free\n"
     "                    (default); original = the input topology, vertex values L2-fitted\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
@@ -80,6 +84,7 @@ struct Options {
     std::string output_path;
     double eps = RadiositySettings{}.eps;
     RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
+    bool sharp = false;
     std::string mesh = "refined";
     double max_seconds = 0.0;
     ExportOptions::Output output = ExportOptions::Output::kLighting;
@@ -106,6 +111,8 @@ Expected<Options> parse(Args& args) {
             if (!option_error) return option_error;
         } else if (arg == "--quiet") {
             o.quiet = true;
+        } else if (arg == "--sharp") {
+            o.sharp = true;
         } else if (arg == "--preview" || arg == "--preview-exr") {
             Expected<std::string> v = args.value_of(arg);
             if (!v) return v.status();
@@ -379,6 +386,7 @@ int run_bake(Args& args) {
     RadiositySettings solve_settings;
     solve_settings.eps = o.eps;
     solve_settings.oracle = o.oracle;
+    if (o.sharp) solve_settings.resolve_sharp_changes();
     solve_settings.max_seconds = o.max_seconds;
     solve_settings.sky = &light->sky;
     solve_settings.visibility = visibility->get();
@@ -396,6 +404,7 @@ int run_bake(Args& args) {
                       std::string("always: hierarchical radiosity, eps ") + eps_text +
                           (o.oracle == RadiositySettings::Oracle::kBf ? ", BF oracle"
                                                                       : ", error-driven oracle") +
+                          (o.sharp ? ", sharp changes resolved (--sharp)" : "") +
                           (stats.cut_short ? "; cut short by --max-seconds" : "")});
     {
         std::string why;
@@ -565,6 +574,7 @@ int run_bake(Args& args) {
         report["max_seconds"] = o.max_seconds;
         report["oracle"] = o.oracle == RadiositySettings::Oracle::kBf ? "bf" : "error";
         report["mesh"] = o.mesh;
+        report["sharp"] = o.sharp;
         report["double_sided_twins"] = two_sided.twins();
         report["punctual_lights"] = solver_scene.lights.size();
         report["sky"] = light->sky.kind() == Sky::Kind::kNone       ? "none"

@@ -48,7 +48,7 @@ constexpr std::string_view kUsageHead =
     "                    created if missing; those four files are replaced\n"
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
     "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
-    "                    bf, isotropic, jacobi, quadratic (report.md says what each is)\n"
+    "                    bf, isotropic, jacobi, quadratic, sharp (report.md says what each is)\n"
     "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
     "                    side the bake outputs (default 200)\n"
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
@@ -91,12 +91,14 @@ struct Method {
     RadiositySettings::ClusterTransfer transfer = RadiositySettings::ClusterTransfer::kDirectional;
     RadiositySettings::Iteration iteration = RadiositySettings::Iteration::kGaussSeidel;
     RadiositySettings::InitialLinking linking = RadiositySettings::InitialLinking::kRootSelfLink;
+    bool sharp = false;  // RadiositySettings::resolve_sharp_changes
 
     void apply(RadiositySettings& s) const {
         s.oracle = oracle;
         s.cluster_transfer = transfer;
         s.iteration = iteration;
         s.initial_linking = linking;
+        if (sharp) s.resolve_sharp_changes();
     }
 };
 // The product's method line, and its bakes read off the output mesh instead of gathered at the
@@ -122,6 +124,12 @@ const Method kMethods[] = {
                   "self-link (scenes of at most 4096 triangles)",
      RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
      RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kQuadratic},
+    {"sharp", "inherited-first energy normalisation and up to 2 subdivisions below the minimum "
+              "element area where light changes sharply (radiosity.h), instead of proportional "
+              "normalisation and a hard minimum area",
+     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
+     RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kRootSelfLink,
+     true},
 };
 
 Expected<std::vector<std::string>> parse_methods(const std::string& text) {
@@ -482,21 +490,24 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
         double seconds = -1.0;  // < 0: not reached
         bool at_most = false;   // the first point was already there: an upper bound
     };
-    std::vector<Reached> ours(kCount), baked(kCount), reference(kCount);
+    std::vector<Reached> reference(kCount);
+    std::vector<std::pair<std::string, std::vector<Reached>>> ours;  // every bake's curve
     for (const std::string& name : names) {
         const auto curve = curve_of(name);
         if (curve.empty()) continue;
         md << "| " << name;
+        std::vector<Reached> line(kCount);
         for (int k = 0; k < kCount; ++k) {
-            Reached r;
+            Reached& r = line[size_t(k)];
             r.seconds = time_to_reach(curve, kTargets[k], r.at_most);
             md << " | "
                << (r.seconds < 0 ? std::string("-") : (r.at_most ? "<= " : "") + number(r.seconds));
-            if (name == kProductLine) ours[k] = r;
-            if (name == kBakedLine) baked[k] = r;
-            if (name == "reference") reference[k] = r;
         }
         md << " |\n";
+        if (name == "reference")
+            reference = std::move(line);
+        else
+            ours.push_back({name, std::move(line)});
     }
     // With our time an upper bound the ratio is a lower bound, and the other way round.
     auto ratio_row = [&](const std::string& name, const std::vector<Reached>& ours_line) {
@@ -513,8 +524,7 @@ void headline(std::ostringstream& md, const std::vector<Row>& rows, double refer
         }
         md << " |\n";
     };
-    ratio_row(std::string(kProductLine), ours);
-    ratio_row(kBakedLine, baked);
+    for (const auto& [name, line] : ours) ratio_row(name, line);
     md << "\n";
     md << "The error issue's goal is a ratio of at least 10 at 2%.\n\n";
 }
@@ -759,7 +769,7 @@ int run_report(Args& args, int argc, char** argv) {
 
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
     constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
-                                {255, 127, 14}};
+                                {255, 127, 14}, {227, 119, 194}};
     static_assert(std::size(kColors) >= std::size(kMethods), "a colour per method");
     std::vector<PlotSeries> series;
     for (const Method& method : kMethods) {

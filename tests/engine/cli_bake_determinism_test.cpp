@@ -77,14 +77,18 @@ protected:
         return first;
     }
 
-    void check_sample(const std::string& name) {
+    void check_sample(const std::string& name, const std::vector<std::string>& options = {}) {
         const fs::path scene = sample(name);
         ASSERT_TRUE(fs::is_regular_file(scene));
         // eps 0.1 keeps the four bakes short; determinism does not depend on it.
+        auto with = [&](std::vector<std::string> args) {
+            args.insert(args.end(), options.begin(), options.end());
+            return args;
+        };
         const std::vector<uint8_t> one =
-            bake_twice(scene, "threads 1", {"--threads", "1", "--eps", "0.1"});
+            bake_twice(scene, "threads 1", with({"--threads", "1", "--eps", "0.1"}));
         const std::vector<uint8_t> two =
-            bake_twice(scene, "threads 2", {"--threads", "2", "--eps", "0.1"});
+            bake_twice(scene, "threads 2", with({"--threads", "2", "--eps", "0.1"}));
         // --threads 1 against --threads 2: refinement evaluates links in parallel batches but
         // decides in order, each link's value depending only on its pair (link_evaluator.h);
         // Gauss-Seidel is single-threaded, the direct light is TBB-parallel with per-element
@@ -95,6 +99,11 @@ protected:
 };
 
 TEST_F(CliBakeDeterminism, CornellBoxSampleBakesByteIdentically) { check_sample("cornell_box"); }
+
+// --sharp decides its extra splits on the refinement's serial path (radiosity.h).
+TEST_F(CliBakeDeterminism, CornellBoxSampleBakesByteIdenticallyWithSharp) {
+    check_sample("cornell_box", {"--sharp"});
+}
 
 TEST_F(CliBakeDeterminism, FurnishedRoomSampleBakesByteIdentically) {
 #ifdef CLUSTERBAKE_SANITIZED

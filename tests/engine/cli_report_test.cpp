@@ -103,7 +103,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     EXPECT_EQ(r.out, "");
 
-    // The CSV: the header, 5 methods x 2 eps and the product's bakes read off the baked mesh
+    // The CSV: the header, 6 methods x 2 eps and the product's bakes read off the baked mesh
     // (error_baked), then the reference curve at no more than a quarter of 64 spp (16 only).
     const std::vector<std::string> lines = split(read_text(out / "error_vs_time.csv"), '\n');
     ASSERT_GE(lines.size(), 2u);
@@ -142,8 +142,9 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
             EXPECT_LT(std::strtod(f[3].c_str(), nullptr), 1.0);
         }
     }
-    EXPECT_EQ(rows, 13u);
-    for (const char* method : {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic"})
+    EXPECT_EQ(rows, 15u);
+    for (const char* method :
+         {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic", "sharp"})
         EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 
@@ -151,7 +152,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     const std::vector<std::string> probe_lines = split(read_text(out / "probes.csv"), '\n');
     ASSERT_GE(probe_lines.size(), 41u);
     const std::vector<std::string> columns = split(probe_lines[0], ',');
-    ASSERT_EQ(columns.size(), 10u + 13u);
+    ASSERT_EQ(columns.size(), 10u + 15u);
     EXPECT_EQ(probe_lines[0].substr(0, 61),
               "probe,x,y,z,nx,ny,nz,excluded,reference_h,reference_se,error@");
     EXPECT_EQ(columns[10], "error@0.3");

@@ -43,12 +43,28 @@
 // links covering 0.997 of its hemisphere (to the lamp) and inherits 0.02 to 0.17 more from its
 // ancestors' links (to walls the lamp hides from it), so the rescale takes up to 15% of the
 // lamp's light, and the gap's inter-reflection (amplification 3.4) makes it 15-20% dark.
-// Taking over-coverage from the inherited links first fixes the gap (within 3%) and brings the
-// black-wall balance to 0.1%, but was measured to raise the Cornell box's RMS error from 0.046
-// to 0.052 at the default eps (and, measured again after the form-factor fix for coincident
-// twins, from 2.2% to 3.6%, docs/report/cornell's probes): it uncovers a 3% surplus elsewhere,
-// which shrinks with the minimum element area (likely elements that straddle the lamp's edge
-// and spread the gap's radiosity into the room), and which the dark gap was hiding.
+// Normalisation::kInheritedFirst takes over-coverage from the inherited links first (they are the
+// coarser ones) and fixes the gap (sharp_changes_test.cpp: -26% with proportional normalisation,
+// -3% with it). Alone it raises the Cornell box's RMS error (2.2% to 3.6%): it uncovers a surplus
+// of about 3% that came from elements straddling the lamp's edge, half in the bright gap and
+// half in the room, which the dark gap was hiding. With the sharp-change subdivision below,
+// which removes those, the two together bring the Cornell box to 1.6% at eps 0.01 against
+// 3.0% without (docs/report/cornell, the "sharp" line). They are not the default: inherited-first
+// trusts a leaf's own links in full, and where those over-deliver, energy is created. Measured
+// at the default eps, sharp against default: a closed box with black walls absorbs 1.012 of the
+// emitted power against 1.002 (bound 1.01), the room with a 1e6 dynamic range 1.015 against
+// 1.003 (bound 1.015), and the box furnace at rho 0.9999 is off by 1.1e-3 against 9.1e-4 (bound
+// 1e-3): each just outside the stability suite's bounds.
+//
+// Sharp changes. The minimum element area bounds the cost, but where B jumps across a leaf it
+// also bounds the accuracy, however small eps is. With sharp_change_levels > 0 a leaf at the
+// minimum area may still split (a quarter of the area each time) when its siblings' B differ by
+// more than 20% and by far more than the threshold, or when it straddles a near contact: short
+// segments along its normal from its corners and centre disagree on whether something blocks
+// them (the outline of a lamp hanging 1 cm below a ceiling, of a slab over a cavity). Both are
+// decided at refinement time, on the serial path, so the result does not depend on the thread
+// count. Without inherited-first normalisation they make the Cornell box darker (its gap loses
+// more light over more leaves), so RadiositySettings::resolve_sharp_changes sets both.
 //
 // Stiff convergence: after each Gauss-Seidel sweep an ambient term (Cohen et al. 1988) adds the
 // light still under way, estimated from the sweep's change (radiosity.cpp, ambient_term), and a
@@ -111,8 +127,24 @@ struct RadiositySettings {
     // when dark probes and the reference's noise still counted and probes on double-sided
     // blocks gathered their own twins: eps 0.01 then measured 7.5%.)
     double eps = 0.002;
-    // Surface elements are not split below this fraction of the scene's total area. (0, 1].
+    // Surface elements are not split below this fraction of the scene's total area, except at
+    // sharp changes (below). (0, 1].
     double min_area_fraction = 1e-5;
+    // How many more times (a quarter of the area each) a leaf at the minimum area may still
+    // split where the light changes sharply at its own scale: its siblings' B differ sharply,
+    // or it straddles a near contact (see "Sharp changes" above). 0 = never. Range [0, 8].
+    int sharp_change_levels = 0;
+    // How a leaf's over-coverage is removed (see "Energy normalisation" above): kInheritedFirst
+    // (default) takes it from its ancestors' links before its own; kProportional scales all of
+    // them alike.
+    enum class Normalisation { kInheritedFirst, kProportional };
+    Normalisation normalisation = Normalisation::kProportional;
+    // The two together, as `clusterbake bake --sharp` and the report's "sharp" line set them.
+    static constexpr int kSharpLevels = 2;
+    void resolve_sharp_changes() {
+        normalisation = Normalisation::kInheritedFirst;
+        sharp_change_levels = kSharpLevels;
+    }
     // Gauss-Seidel: a solve ends when the largest change of B in a sweep falls below
     // tolerance times the largest B. Range (0, 1). Default 1e-4.
     double tolerance = 1e-4;
