@@ -121,9 +121,9 @@ struct RadiositySettings {
     // emitters' before any is lit): the error-driven oracle refines a link while its weighted
     // bound gap exceeds eps times that, BF while F_upper * B_sender does. Range (0, 1].
     // Default 0.002. On the Cornell box of ../shared (docs/report/cornell: 300 probes gathered
-    // at their points, against a 65536-path reference, its noise removed) the RMS error is 4.4%,
-    // 3.0%, 2.1%, 2.2% and 2.4% at eps 0.03, 0.01, 0.003, 0.002 and 0.001: below 0.003 the
-    // minimum element area, not eps, bounds it. (It was chosen as the coarsest eps within 5%
+    // at their points, against a 262144-path reference, its noise removed) the RMS error is
+    // 4.4%, 3.0%, 2.0%, 2.1% and 2.3% at eps 0.03, 0.01, 0.003, 0.002 and 0.001: below 0.003 the
+    // minimum element area, not eps, bounds it (sharp_change_levels lifts that bound). (It was chosen as the coarsest eps within 5%
     // when dark probes and the reference's noise still counted and probes on double-sided
     // blocks gathered their own twins: eps 0.01 then measured 7.5%.)
     double eps = 0.002;
