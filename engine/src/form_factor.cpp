@@ -82,20 +82,36 @@ double lambert_sum(Vec3d n, const Vec3d* r, const double* length_of, int count, 
     return sum;
 }
 
-// The form factor from (p, n) to the convex planar polygon v[0, count) with front normal
-// `plane_normal` (any length, non-zero). `scratch` and `lengths` must hold count + 1 entries.
-double polygon_form_factor(Vec3d p, Vec3d n, const Vec3d* v, int count, Vec3d plane_normal,
-                           Sidedness sides, Vec3d* scratch, double* lengths) {
-    n = normalize(n);
-    const Vec3d pn = normalize(plane_normal);
+// A sender polygon and a receiver normal with what does not depend on the receiving point
+// computed once: a link evaluates the same pair at 4 to 16 points.
+struct PreparedPolygon {
+    const Vec3d* v = nullptr;  // count vertices, counter-clockwise about pn
+    int count = 0;
+    Vec3d pn{};                // unit front normal (zero: degenerate)
+    double magnitude = 0.0;    // the largest |coordinate| of the vertices
+};
+
+PreparedPolygon prepare_polygon(const Vec3d* v, int count, Vec3d plane_normal) {
+    PreparedPolygon out{v, count, normalize(plane_normal), 0.0};
+    for (int i = 0; i < count; ++i)
+        out.magnitude =
+            std::max({out.magnitude, std::abs(v[i].x), std::abs(v[i].y), std::abs(v[i].z)});
+    return out;
+}
+
+// The form factor from (p, n) to the prepared polygon (n unit length or zero). `scratch` and
+// `lengths` must hold count + 1 entries.
+double polygon_form_factor(Vec3d p, Vec3d n, const PreparedPolygon& polygon, Sidedness sides,
+                           Vec3d* scratch, double* lengths) {
+    const Vec3d* v = polygon.v;
+    const int count = polygon.count;
+    const Vec3d pn = polygon.pn;
     if (count < 3 || dot(n, n) == 0.0 || dot(pn, pn) == 0.0) return 0.0;
 
     double scale2 = 0.0;
-    double magnitude = std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)});
-    for (int i = 0; i < count; ++i) {
-        scale2 = std::max(scale2, dot(v[i] - p, v[i] - p));
-        magnitude = std::max({magnitude, std::abs(v[i].x), std::abs(v[i].y), std::abs(v[i].z)});
-    }
+    const double magnitude =
+        std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z), polygon.magnitude});
+    for (int i = 0; i < count; ++i) scale2 = std::max(scale2, dot(v[i] - p, v[i] - p));
     if (scale2 == 0.0) return 0.0;
     const double scale = std::sqrt(scale2);
 
@@ -141,7 +157,8 @@ double triangle_form_factor(Vec3d p, Vec3d n, Vec3d a, Vec3d b, Vec3d c, Sidedne
     const Vec3d v[3] = {a, b, c};
     Vec3d scratch[4];
     double lengths[4];
-    return polygon_form_factor(p, n, v, 3, cross(b - a, c - a), sides, scratch, lengths);
+    return polygon_form_factor(p, normalize(n), prepare_polygon(v, 3, cross(b - a, c - a)), sides,
+                               scratch, lengths);
 }
 
 }  // namespace
@@ -164,8 +181,21 @@ double point_to_polygon_form_factor(Vec3f point, Vec3f normal, std::span<const V
     Vec3d newell{};
     for (size_t i = 0; i < vertices.size(); ++i)
         newell = newell + cross(vertices[i], vertices[(i + 1) % vertices.size()]);
-    return polygon_form_factor(to_double(point), to_double(normal), vertices.data(), count, newell,
-                               sender, scratch.data(), lengths.data());
+    return polygon_form_factor(to_double(point), normalize(to_double(normal)),
+                               prepare_polygon(vertices.data(), count, newell), sender,
+                               scratch.data(), lengths.data());
+}
+
+void point_to_triangle_form_factors(std::span<const Vec3f> points, Vec3f normal, Vec3f a, Vec3f b,
+                                    Vec3f c, Sidedness sender, std::span<double> out) {
+    CB_CHECK(out.size() == points.size());
+    const Vec3d v[3] = {to_double(a), to_double(b), to_double(c)};
+    const PreparedPolygon polygon = prepare_polygon(v, 3, cross(v[1] - v[0], v[2] - v[0]));
+    const Vec3d n = normalize(to_double(normal));
+    Vec3d scratch[4];
+    double lengths[4];
+    for (size_t i = 0; i < points.size(); ++i)
+        out[i] = polygon_form_factor(to_double(points[i]), n, polygon, sender, scratch, lengths);
 }
 
 double element_form_factor(const Triangle& receiver, const Triangle& sender,

@@ -1,6 +1,7 @@
 #include "link_evaluator.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 namespace clusterbake {
@@ -115,15 +116,23 @@ void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
     const auto& sc = elements_.corners(s);
     const Vec3f n = elements_.normal(r);
     const Triangle receiver{rc[0], rc[1], rc[2]}, sender{sc[0], sc[1], sc[2]};
-    for (const TriangleSample& w : *work.pattern) {
-        const Vec3f x = receiver.point(w.w0, w.w1, w.w2);
-        const double kernel =
-            point_to_triangle_form_factor(x, n, sc[0], sc[1], sc[2], Sidedness::kOneSided);
-        kernels.push_back(kernel);
-        if (kernel > 0.0)
-            segments.push_back({x, sender.point(w.w0, w.w1, w.w2), elements_.triangle(r),
-                                elements_.triangle(s)});
-    }
+    const std::vector<TriangleSample>& pattern = *work.pattern;
+    // The points on the stack for the usual patterns (4 and 16), on the heap beyond.
+    constexpr size_t kOnStack = 64;
+    std::array<Vec3f, kOnStack> stack_points;
+    std::vector<Vec3f> heap_points(pattern.size() > kOnStack ? pattern.size() : 0);
+    Vec3f* points = pattern.size() > kOnStack ? heap_points.data() : stack_points.data();
+    for (size_t i = 0; i < pattern.size(); ++i)
+        points[i] = receiver.point(pattern[i].w0, pattern[i].w1, pattern[i].w2);
+    const size_t first = kernels.size();
+    kernels.resize(first + pattern.size());
+    point_to_triangle_form_factors(std::span<const Vec3f>(points, pattern.size()), n, sc[0], sc[1],
+                                   sc[2], Sidedness::kOneSided,
+                                   std::span<double>(kernels.data() + first, pattern.size()));
+    for (size_t i = 0; i < pattern.size(); ++i)
+        if (kernels[first + i] > 0.0)
+            segments.push_back({points[i], sender.point(pattern[i].w0, pattern[i].w1, pattern[i].w2),
+                                elements_.triangle(r), elements_.triangle(s)});
 }
 
 // F_rs: the kernel averaged over the receiver's points, each times its point's visibility.

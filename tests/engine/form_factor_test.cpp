@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <sstream>
 #include <vector>
@@ -306,6 +307,33 @@ TEST(FormFactorPoint, DegenerateInputsGiveZero) {
     // A non-unit normal is normalised.
     EXPECT_DOUBLE_EQ(point_to_triangle_form_factor({0, 0, 0}, {0, 0, 5}, a, c, b),
                      point_to_triangle_form_factor({0, 0, 0}, {0, 0, 1}, a, c, b));
+}
+
+TEST(FormFactorPoint, BatchedPointsMatchOneByOneBitForBit) {
+    // point_to_triangle_form_factors prepares the sender and the normal once; every value must
+    // be the one-by-one value exactly, including the degenerate cases: points on the sender's
+    // plane, on its edges and corners, behind it, a non-unit and a zero normal, a zero-area
+    // sender, both sidednesses.
+    const Vec3f a{0, 0, 0}, b{1, 0, 0}, c{0, 1, 0};
+    const std::vector<Vec3f> points = {
+        {0.2f, 0.2f, 1},  {0.2f, 0.2f, 0},    {0.5f, 0, 0},        {0, 0, 0},    {1, 1, 0},
+        {0.3f, 0.3f, -1}, {2, 2, 1e-7f},      {-0.5f, 0.25f, 0.3f}, {5, -3, 2},  {0.1f, 0.1f, 1e-9f}};
+    const std::vector<Vec3f> normals = {{0, 0, -1}, {0, 0, 3}, {1, 0, 0},  {0.3f, -0.2f, -0.9f},
+                                        {0, 0, 0},  {0, 1, 0}, {0, 0, 1}};
+    const std::array<std::array<Vec3f, 3>, 3> senders = {{{a, b, c}, {a, c, b}, {a, b, b}}};
+    for (const auto& t : senders)
+        for (Vec3f n : normals)
+            for (Sidedness sides : {Sidedness::kOneSided, Sidedness::kDoubleSided}) {
+                std::vector<double> batched(points.size());
+                point_to_triangle_form_factors(points, n, t[0], t[1], t[2], sides, batched);
+                for (size_t i = 0; i < points.size(); ++i) {
+                    const double one = point_to_triangle_form_factor(points[i], n, t[0], t[1],
+                                                                     t[2], sides);
+                    EXPECT_EQ(std::memcmp(&one, &batched[i], sizeof one), 0)
+                        << "point " << i << ": " << one << " one by one, " << batched[i]
+                        << " batched";
+                }
+            }
 }
 
 // --------------------------------------------------------------------------------------------

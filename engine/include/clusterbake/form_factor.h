@@ -66,6 +66,12 @@ enum class Sidedness { kOneSided, kDoubleSided };
 double point_to_triangle_form_factor(Vec3f point, Vec3f normal, Vec3f a, Vec3f b, Vec3f c,
                                      Sidedness sender = Sidedness::kDoubleSided);
 
+// out[i] = point_to_triangle_form_factor(points[i], normal, a, b, c, sender), bit for bit, with
+// the sender's and the normal's share of the work done once (a link's receiver points).
+// out.size() must equal points.size() (checked).
+void point_to_triangle_form_factors(std::span<const Vec3f> points, Vec3f normal, Vec3f a, Vec3f b,
+                                    Vec3f c, Sidedness sender, std::span<double> out);
+
 // The same for a convex planar polygon of 3 or more vertices, counter-clockwise about its front
 // normal (Newell's normal of the vertices). Used for closed forms (a square emitter) and tests.
 // Non-convex or non-planar polygons give meaningless values; fewer than 3 vertices give 0.
