@@ -131,7 +131,8 @@ void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
                                    std::span<double>(kernels.data() + first, pattern.size()));
     for (size_t i = 0; i < pattern.size(); ++i)
         if (kernels[first + i] > 0.0)
-            segments.push_back({points[i], sender.point(pattern[i].w0, pattern[i].w1, pattern[i].w2),
+            segments.push_back({points[i],
+                                sender.point(pattern[i].w0, pattern[i].w1, pattern[i].w2),
                                 elements_.triangle(r), elements_.triangle(s)});
 }
 

@@ -51,7 +51,8 @@ std::vector<Pair> make_pairs(size_t count, int samples) {
         const Vec3f n = cross(r1 - r0, r2 - r0);
         if (!(dot(n, n) > 0.0f)) continue;
         Pair p{{}, normalize(n), s0, s1, s2};
-        for (const TriangleSample& w : pattern) p.points.push_back(r0 * w.w0 + r1 * w.w1 + r2 * w.w2);
+        for (const TriangleSample& w : pattern)
+            p.points.push_back(r0 * w.w0 + r1 * w.w1 + r2 * w.w2);
         pairs.push_back(std::move(p));
     }
     return pairs;
@@ -96,7 +97,8 @@ int main(int argc, char** argv) {
                     Sidedness::kOneSided, std::span<double>(many.data() + i * size_t(samples),
                                                              size_t(samples)));
         });
-        const bool identical = std::memcmp(one.data(), many.data(), one.size() * sizeof(double)) == 0;
+        const bool identical =
+            std::memcmp(one.data(), many.data(), one.size() * sizeof(double)) == 0;
         all_identical = all_identical && identical;
         const double evaluations = double(one.size());
         std::printf("%8d %14.1f %14.1f %8.3f %10s\n", samples, t_one / evaluations * 1e9,

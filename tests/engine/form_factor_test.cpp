@@ -315,9 +315,10 @@ TEST(FormFactorPoint, BatchedPointsMatchOneByOneBitForBit) {
     // plane, on its edges and corners, behind it, a non-unit and a zero normal, a zero-area
     // sender, both sidednesses.
     const Vec3f a{0, 0, 0}, b{1, 0, 0}, c{0, 1, 0};
-    const std::vector<Vec3f> points = {
-        {0.2f, 0.2f, 1},  {0.2f, 0.2f, 0},    {0.5f, 0, 0},        {0, 0, 0},    {1, 1, 0},
-        {0.3f, 0.3f, -1}, {2, 2, 1e-7f},      {-0.5f, 0.25f, 0.3f}, {5, -3, 2},  {0.1f, 0.1f, 1e-9f}};
+    const std::vector<Vec3f> points = {{0.2f, 0.2f, 1}, {0.2f, 0.2f, 0},      {0.5f, 0, 0},
+                                       {0, 0, 0},       {1, 1, 0},            {0.3f, 0.3f, -1},
+                                       {2, 2, 1e-7f},   {-0.5f, 0.25f, 0.3f}, {5, -3, 2},
+                                       {0.1f, 0.1f, 1e-9f}};
     const std::vector<Vec3f> normals = {{0, 0, -1}, {0, 0, 3}, {1, 0, 0},  {0.3f, -0.2f, -0.9f},
                                         {0, 0, 0},  {0, 1, 0}, {0, 0, 1}};
     const std::array<std::array<Vec3f, 3>, 3> senders = {{{a, b, c}, {a, c, b}, {a, b, b}}};

@@ -93,12 +93,11 @@ double mean_relative_error(const Scene& scene, const Bake& b, const Visibility* 
 }
 
 TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
-    // The ceiling inside the gap against the path tracer. Proportional normalisation (the
-    // default) takes a leaf's over-coverage from all of its links alike, and here most of it is
-    // the lamp's: a gap leaf's own links see the lamp's back (0.997 of its hemisphere), those
-    // it inherits from coarser ceiling elements half outside the gap also see the floor. The
-    // loss is then amplified by the cavity's inter-reflection. Measured: proportional -25.9%,
-    // sharp -2.9%, reference noise 0.13%.
+    // The ceiling inside the gap against the path tracer. A gap leaf's over-coverage comes from
+    // the links it inherits from coarser ceiling elements half outside the gap, which see the
+    // floor that the lamp hides from the leaf; proportional normalisation (the default) takes it
+    // from all of its links alike, the lamp's light too, and the cavity's inter-reflection
+    // amplifies the loss. Measured: proportional -25.9%, sharp -2.9%, reference noise 0.13%.
     const Scene input = lamp_under_a_ceiling();
     const TwoSidedScene two_sided = make_two_sided_scene(input);
     const Scene& scene = two_sided.scene;
@@ -119,8 +118,10 @@ TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
     const Bake plain = bake(scene, visibility->get(), false);
     const Bake sharp = bake(scene, visibility->get(), true);
     ASSERT_TRUE(plain.solution && sharp.solution);
-    const double plain_error = mean_relative_error(scene, plain, visibility->get(), probes, *reference);
-    const double sharp_error = mean_relative_error(scene, sharp, visibility->get(), probes, *reference);
+    const double plain_error =
+        mean_relative_error(scene, plain, visibility->get(), probes, *reference);
+    const double sharp_error =
+        mean_relative_error(scene, sharp, visibility->get(), probes, *reference);
     std::printf("  gap ceiling, mean relative error: proportional %+.4f (%zu links), sharp %+.4f "
                 "(%zu links); reference noise at most %.4f\n",
                 plain_error, plain.solution->stats.links, sharp_error, sharp.solution->stats.links,
@@ -150,7 +151,8 @@ CeilingLeaves ceiling_leaves(const RadiositySolution& solution, float min_area, 
         const std::array<Vec3f, 3>& c = el.corners(e);
         const Vec3f centre = (c[0] + c[1] + c[2]) * (1.0f / 3.0f);
         // Distance to the outline of the square |x|, |z| <= kLampHalf (Chebyshev is enough).
-        const float outline = std::fabs(std::max(std::fabs(centre.x), std::fabs(centre.z)) - kLampHalf);
+        const float outline =
+            std::fabs(std::max(std::fabs(centre.x), std::fabs(centre.z)) - kLampHalf);
         if (outline > band) ++out.below_min_area_off_the_outline;
     }
     return out;

@@ -45,16 +45,16 @@
 // lamp's light, and the gap's inter-reflection (amplification 3.4) makes it 15-20% dark.
 // Normalisation::kInheritedFirst takes over-coverage from the inherited links first (they are the
 // coarser ones) and fixes the gap (sharp_changes_test.cpp: -26% with proportional normalisation,
-// -3% with it). Alone it raises the Cornell box's RMS error (2.2% to 3.6%): it uncovers a surplus
-// of about 3% that came from elements straddling the lamp's edge, half in the bright gap and
-// half in the room, which the dark gap was hiding. With the sharp-change subdivision below,
-// which removes those, the two together bring the Cornell box to 1.6% at eps 0.01 against
+// -3% with resolve_sharp_changes). Alone it raises the Cornell box's RMS error (2.2% to 3.6%): it
+// uncovers a surplus of about 3% that came from elements straddling the lamp's edge, half in the
+// bright gap and half in the room, which the dark gap was hiding. With the sharp-change subdivision
+// below, which removes those, the two together bring the Cornell box to 1.6% at eps 0.01 against
 // 3.0% without (docs/report/cornell, the "sharp" line). They are not the default: inherited-first
-// trusts a leaf's own links in full, and where those over-deliver, energy is created. Measured
-// at the default eps, sharp against default: a closed box with black walls absorbs 1.012 of the
-// emitted power against 1.002 (bound 1.01), the room with a 1e6 dynamic range 1.015 against
-// 1.003 (bound 1.015), and the box furnace at rho 0.9999 is off by 1.1e-3 against 9.1e-4 (bound
-// 1e-3): each just outside the stability suite's bounds.
+// trusts a leaf's own links in full, and where those over-deliver, energy is created. Measured at
+// the default eps, sharp against default: a closed box with black walls absorbs 1.012 of the
+// emitted power against 1.002 (bound 1.01), the room with a 1e6 dynamic range 1.015 against 1.003
+// (bound 1.015), and the box furnace at rho 0.9999 is off by 1.1e-3 against 9.1e-4 (bound 1e-3):
+// each just outside the stability suite's bounds.
 //
 // Sharp changes. The minimum element area bounds the cost, but where B jumps across a leaf it
 // also bounds the accuracy, however small eps is. With sharp_change_levels > 0 a leaf at the
@@ -123,9 +123,10 @@ struct RadiositySettings {
     // Default 0.002. On the Cornell box of ../shared (docs/report/cornell: 300 probes gathered
     // at their points, against a 262144-path reference, its noise removed) the RMS error is
     // 4.4%, 3.0%, 2.0%, 2.1% and 2.3% at eps 0.03, 0.01, 0.003, 0.002 and 0.001: below 0.003 the
-    // minimum element area, not eps, bounds it (sharp_change_levels lifts that bound). (It was chosen as the coarsest eps within 5%
-    // when dark probes and the reference's noise still counted and probes on double-sided
-    // blocks gathered their own twins: eps 0.01 then measured 7.5%.)
+    // minimum element area, not eps, bounds it (sharp_change_levels lifts that bound). (It was
+    // chosen as the coarsest eps within 5% when dark probes and the reference's noise still
+    // counted and probes on double-sided blocks gathered their own twins: eps 0.01 then
+    // measured 7.5%.)
     double eps = 0.002;
     // Surface elements are not split below this fraction of the scene's total area, except at
     // sharp changes (below). (0, 1].
@@ -134,9 +135,9 @@ struct RadiositySettings {
     // split where the light changes sharply at its own scale: its siblings' B differ sharply,
     // or it straddles a near contact (see "Sharp changes" above). 0 = never. Range [0, 8].
     int sharp_change_levels = 0;
-    // How a leaf's over-coverage is removed (see "Energy normalisation" above): kInheritedFirst
-    // (default) takes it from its ancestors' links before its own; kProportional scales all of
-    // them alike.
+    // How a leaf's over-coverage is removed (see "Energy normalisation" above): kProportional
+    // (the default) scales all of its links alike; kInheritedFirst takes it from its ancestors'
+    // links before its own.
     enum class Normalisation { kInheritedFirst, kProportional };
     Normalisation normalisation = Normalisation::kProportional;
     // The two together, as `clusterbake bake --sharp` and the report's "sharp" line set them.
