@@ -92,17 +92,50 @@ double mean_relative_error(const Scene& scene, const Bake& b, const Visibility* 
     return sum / double(probes.size());
 }
 
-TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
+// The scene, its visibility and both bakes, made once for the suite (each bake is seconds, and
+// a minute and a half under the sanitizers).
+class SharpChanges : public ::testing::Test {
+protected:
+    struct Shared {
+        TwoSidedScene two_sided;
+        std::unique_ptr<EmbreeVisibility> visibility;
+        Bake plain, sharp;
+    };
+    static void SetUpTestSuite() {
+        shared_ = new Shared{make_two_sided_scene(lamp_under_a_ceiling()), nullptr, {}, {}};
+        Expected<std::unique_ptr<EmbreeVisibility>> visibility =
+            EmbreeVisibility::create(shared_->two_sided.scene);
+        ASSERT_TRUE(visibility);
+        shared_->visibility = std::move(*visibility);
+        shared_->plain = bake(shared_->two_sided.scene, shared_->visibility.get(), false);
+        shared_->sharp = bake(shared_->two_sided.scene, shared_->visibility.get(), true);
+    }
+    static void TearDownTestSuite() {
+        delete shared_;
+        shared_ = nullptr;
+    }
+    void SetUp() override {
+        ASSERT_TRUE(shared_ && shared_->visibility && shared_->plain.solution &&
+                    shared_->sharp.solution);
+    }
+    static Shared* shared_;
+};
+
+SharpChanges::Shared* SharpChanges::shared_ = nullptr;
+
+TEST_F(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
+#ifdef CLUSTERBAKE_SANITIZED
+    // An accuracy test; the sanitizers check the same bakes in the test below.
+    GTEST_SKIP() << "accuracy test, skipped in sanitizer builds";
+#endif
     // The ceiling inside the gap against the path tracer. A gap leaf's over-coverage comes from
     // the links it inherits from coarser ceiling elements half outside the gap, which see the
     // floor that the lamp hides from the leaf; proportional normalisation (the default) takes it
     // from all of its links alike, the lamp's light too, and the cavity's inter-reflection
     // amplifies the loss. Measured: proportional -25.9%, sharp -2.9%, reference noise 0.13%.
     const Scene input = lamp_under_a_ceiling();
-    const TwoSidedScene two_sided = make_two_sided_scene(input);
-    const Scene& scene = two_sided.scene;
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(scene);
-    ASSERT_TRUE(visibility);
+    const Scene& scene = shared_->two_sided.scene;
+    const Visibility* visibility = shared_->visibility.get();
     const std::vector<Probe> probes = gap_probes();
     ReferenceSettings reference_settings;
     reference_settings.samples_per_probe = 16384;
@@ -115,13 +148,10 @@ TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
         noise = std::max(noise, double(r.standard_error.x / r.irradiance.x));
     }
 
-    const Bake plain = bake(scene, visibility->get(), false);
-    const Bake sharp = bake(scene, visibility->get(), true);
-    ASSERT_TRUE(plain.solution && sharp.solution);
-    const double plain_error =
-        mean_relative_error(scene, plain, visibility->get(), probes, *reference);
-    const double sharp_error =
-        mean_relative_error(scene, sharp, visibility->get(), probes, *reference);
+    const Bake& plain = shared_->plain;
+    const Bake& sharp = shared_->sharp;
+    const double plain_error = mean_relative_error(scene, plain, visibility, probes, *reference);
+    const double sharp_error = mean_relative_error(scene, sharp, visibility, probes, *reference);
     std::printf("  gap ceiling, mean relative error: proportional %+.4f (%zu links), sharp %+.4f "
                 "(%zu links); reference noise at most %.4f\n",
                 plain_error, plain.solution->stats.links, sharp_error, sharp.solution->stats.links,
@@ -158,18 +188,12 @@ CeilingLeaves ceiling_leaves(const RadiositySolution& solution, float min_area, 
     return out;
 }
 
-TEST(SharpChanges, SplitBelowTheMinimumAreaOnlyAtTheLampsOutline) {
-    const TwoSidedScene two_sided = make_two_sided_scene(lamp_under_a_ceiling());
-    const Scene& scene = two_sided.scene;
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(scene);
-    ASSERT_TRUE(visibility);
+TEST_F(SharpChanges, SplitBelowTheMinimumAreaOnlyAtTheLampsOutline) {
     double total_area = 0.0;
-    for (float a : scene.area) total_area += a;
+    for (float a : shared_->two_sided.scene.area) total_area += a;
     const float min_area = float(RadiositySettings{}.min_area_fraction * total_area);
-
-    const Bake plain = bake(scene, visibility->get(), false);
-    const Bake sharp = bake(scene, visibility->get(), true);
-    ASSERT_TRUE(plain.solution && sharp.solution);
+    const Bake& plain = shared_->plain;
+    const Bake& sharp = shared_->sharp;
     const float band = 0.05f;  // 5 cm: a few leaves of the minimum area (1 cm across)
     const CeilingLeaves p = ceiling_leaves(*plain.solution, min_area, band);
     const CeilingLeaves s = ceiling_leaves(*sharp.solution, min_area, band);
