@@ -82,8 +82,8 @@ double lambert_sum(Vec3d n, const Vec3d* r, const double* length_of, int count, 
     return sum;
 }
 
-// A sender polygon and a receiver normal with what does not depend on the receiving point
-// computed once: a link evaluates the same pair at 4 to 16 points.
+// A sender polygon with what does not depend on the receiving point computed once: a link
+// evaluates the same sender at 4 to 16 points.
 struct PreparedPolygon {
     const Vec3d* v = nullptr;  // count vertices, counter-clockwise about pn
     int count = 0;
