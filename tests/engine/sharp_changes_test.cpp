@@ -28,6 +28,13 @@ using testing::add_grid;
 constexpr float kCeiling = 2.0f;
 constexpr float kGap = 0.01f;
 constexpr float kLampHalf = 0.25f;
+// The solver's minimum element area; 10x coarser under the sanitizers, where the default's
+// bakes take a minute and a half each.
+#ifdef CLUSTERBAKE_SANITIZED
+constexpr double kMinAreaFraction = 1e-4;
+#else
+constexpr double kMinAreaFraction = RadiositySettings{}.min_area_fraction;
+#endif
 
 // A 2 x 2 m ceiling (facing down) over a floor, both of reflectance 0.72, and a 0.5 x 0.5 m
 // double-sided lamp 1 cm below the ceiling that emits Le = 1 from both sides and reflects
@@ -69,6 +76,7 @@ Bake bake(const Scene& scene, const Visibility* visibility, bool sharp) {
     b.tree = std::make_unique<ClusterTree>(std::move(*tree));
     RadiositySettings settings;
     settings.eps = 0.01;
+    settings.min_area_fraction = kMinAreaFraction;
     settings.visibility = visibility;
     if (sharp) settings.resolve_sharp_changes();
     Expected<RadiositySolution> solution = solve_radiosity(scene, *b.tree, settings);
@@ -92,40 +100,31 @@ double mean_relative_error(const Scene& scene, const Bake& b, const Visibility* 
     return sum / double(probes.size());
 }
 
-// The scene, its visibility and both bakes, made once for the suite (each bake is seconds, and
-// a minute and a half under the sanitizers).
-class SharpChanges : public ::testing::Test {
-protected:
-    struct Shared {
-        TwoSidedScene two_sided;
-        std::unique_ptr<EmbreeVisibility> visibility;
-        Bake plain, sharp;
-    };
-    static void SetUpTestSuite() {
-        shared_ = new Shared{make_two_sided_scene(lamp_under_a_ceiling()), nullptr, {}, {}};
-        Expected<std::unique_ptr<EmbreeVisibility>> visibility =
-            EmbreeVisibility::create(shared_->two_sided.scene);
-        ASSERT_TRUE(visibility);
-        shared_->visibility = std::move(*visibility);
-        shared_->plain = bake(shared_->two_sided.scene, shared_->visibility.get(), false);
-        shared_->sharp = bake(shared_->two_sided.scene, shared_->visibility.get(), true);
-    }
-    static void TearDownTestSuite() {
-        delete shared_;
-        shared_ = nullptr;
-    }
-    void SetUp() override {
-        ASSERT_TRUE(shared_ && shared_->visibility && shared_->plain.solution &&
-                    shared_->sharp.solution);
-    }
-    static Shared* shared_;
+// The scene, its visibility and both bakes, made once per process, when a test first asks (ctest
+// runs each test in a process of its own).
+struct Shared {
+    TwoSidedScene two_sided;
+    std::unique_ptr<EmbreeVisibility> visibility;
+    Bake plain, sharp;
 };
 
-SharpChanges::Shared* SharpChanges::shared_ = nullptr;
+const Shared& shared() {
+    static const Shared* made = [] {
+        auto* s = new Shared{make_two_sided_scene(lamp_under_a_ceiling()), nullptr, {}, {}};
+        Expected<std::unique_ptr<EmbreeVisibility>> visibility =
+            EmbreeVisibility::create(s->two_sided.scene);
+        EXPECT_TRUE(visibility) << visibility.status().to_string();
+        if (visibility) s->visibility = std::move(*visibility);
+        s->plain = bake(s->two_sided.scene, s->visibility.get(), false);
+        s->sharp = bake(s->two_sided.scene, s->visibility.get(), true);
+        return s;
+    }();
+    return *made;
+}
 
-TEST_F(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
+TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
 #ifdef CLUSTERBAKE_SANITIZED
-    // An accuracy test; the sanitizers check the same bakes in the test below.
+    // An accuracy test; the sanitizers check the same code in the test below.
     GTEST_SKIP() << "accuracy test, skipped in sanitizer builds";
 #endif
     // The ceiling inside the gap against the path tracer. A gap leaf's over-coverage comes from
@@ -134,8 +133,10 @@ TEST_F(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) 
     // from all of its links alike, the lamp's light too, and the cavity's inter-reflection
     // amplifies the loss. Measured: proportional -25.9%, sharp -2.9%, reference noise 0.13%.
     const Scene input = lamp_under_a_ceiling();
-    const Scene& scene = shared_->two_sided.scene;
-    const Visibility* visibility = shared_->visibility.get();
+    const Shared& b = shared();
+    ASSERT_TRUE(b.visibility && b.plain.solution && b.sharp.solution);
+    const Scene& scene = b.two_sided.scene;
+    const Visibility* visibility = b.visibility.get();
     const std::vector<Probe> probes = gap_probes();
     ReferenceSettings reference_settings;
     reference_settings.samples_per_probe = 16384;
@@ -148,8 +149,8 @@ TEST_F(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) 
         noise = std::max(noise, double(r.standard_error.x / r.irradiance.x));
     }
 
-    const Bake& plain = shared_->plain;
-    const Bake& sharp = shared_->sharp;
+    const Bake& plain = b.plain;
+    const Bake& sharp = b.sharp;
     const double plain_error = mean_relative_error(scene, plain, visibility, probes, *reference);
     const double sharp_error = mean_relative_error(scene, sharp, visibility, probes, *reference);
     std::printf("  gap ceiling, mean relative error: proportional %+.4f (%zu links), sharp %+.4f "
@@ -188,13 +189,16 @@ CeilingLeaves ceiling_leaves(const RadiositySolution& solution, float min_area, 
     return out;
 }
 
-TEST_F(SharpChanges, SplitBelowTheMinimumAreaOnlyAtTheLampsOutline) {
+TEST(SharpChanges, SplitBelowTheMinimumAreaOnlyAtTheLampsOutline) {
+    const Shared& b = shared();
+    ASSERT_TRUE(b.visibility && b.plain.solution && b.sharp.solution);
     double total_area = 0.0;
-    for (float a : shared_->two_sided.scene.area) total_area += a;
-    const float min_area = float(RadiositySettings{}.min_area_fraction * total_area);
-    const Bake& plain = shared_->plain;
-    const Bake& sharp = shared_->sharp;
-    const float band = 0.05f;  // 5 cm: a few leaves of the minimum area (1 cm across)
+    for (float a : b.two_sided.scene.area) total_area += a;
+    const float min_area = float(kMinAreaFraction * total_area);
+    const Bake& plain = b.plain;
+    const Bake& sharp = b.sharp;
+    // A few leaves of the minimum area (1.3 cm across by default, 4 cm under the sanitizers).
+    const float band = 4.0f * std::sqrt(2.0f * min_area);
     const CeilingLeaves p = ceiling_leaves(*plain.solution, min_area, band);
     const CeilingLeaves s = ceiling_leaves(*sharp.solution, min_area, band);
     std::printf("  ceiling leaves below the minimum area %.2e: proportional %zu, sharp %zu "
