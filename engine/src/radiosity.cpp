@@ -116,6 +116,7 @@ private:
         enclosed_.assign(n, 0);
         normaliser_.assign(n, 1.0f);
         inherited_normaliser_.assign(n, 1.0f);
+        near_contact_.assign(n, kUnknown);
         lit_.assign(n, 0);
         links_.assign(n, {});
     }
@@ -184,6 +185,7 @@ private:
         enclosed_.resize(n);
         normaliser_.resize(n);
         inherited_normaliser_.resize(n);
+        near_contact_.resize(n, kUnknown);
         lit_.resize(n, 0);
         links_.resize(n);
         for (size_t e = old; e < n; ++e) {
@@ -229,7 +231,6 @@ private:
     // geometry never changes), on the refinement's serial path.
     bool straddles_near_contact(uint32_t e) const {
         if (!settings_.visibility) return false;
-        if (near_contact_.size() <= e) near_contact_.resize(elements_.size(), kUnknown);
         if (near_contact_[e] != kUnknown) return near_contact_[e] == 1;
         const std::array<Vec3f, 3>& c = elements_.corners(e);
         const Vec3f n = elements_.normal(e);
@@ -595,7 +596,6 @@ private:
         unit_.assign(elements_.size(), Vec3f(1.0f));
         coverage_.assign(elements_.size(), 0.0f);
         inherited_coverage_.assign(elements_.size(), 0.0f);
-        inherited_normaliser_.resize(elements_.size(), 1.0f);
         row_sum_.assign(elements_.size(), 0.0f);
         sweep(Pass::kCoverage);
         const bool inherited_first =

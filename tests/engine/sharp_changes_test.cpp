@@ -103,14 +103,16 @@ double mean_relative_error(const Scene& scene, const Bake& b, const Visibility* 
 // The scene, its visibility and both bakes, made once per process, when a test first asks (ctest
 // runs each test in a process of its own).
 struct Shared {
-    TwoSidedScene two_sided;
+    Scene input;               // what the path tracer sees (double-sided lamp)
+    TwoSidedScene two_sided;   // what the solver sees (the lamp as two sheets)
     std::unique_ptr<EmbreeVisibility> visibility;
     Bake plain, sharp;
 };
 
 const Shared& shared() {
     static const Shared* made = [] {
-        auto* s = new Shared{make_two_sided_scene(lamp_under_a_ceiling()), nullptr, {}, {}};
+        auto* s = new Shared{lamp_under_a_ceiling(), {}, nullptr, {}, {}};
+        s->two_sided = make_two_sided_scene(s->input);
         Expected<std::unique_ptr<EmbreeVisibility>> visibility =
             EmbreeVisibility::create(s->two_sided.scene);
         EXPECT_TRUE(visibility) << visibility.status().to_string();
@@ -132,7 +134,6 @@ TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
     // floor that the lamp hides from the leaf; proportional normalisation (the default) takes it
     // from all of its links alike, the lamp's light too, and the cavity's inter-reflection
     // amplifies the loss. Measured: proportional -25.9%, sharp -2.9%, reference noise 0.13%.
-    const Scene input = lamp_under_a_ceiling();
     const Shared& b = shared();
     ASSERT_TRUE(b.visibility && b.plain.solution && b.sharp.solution);
     const Scene& scene = b.two_sided.scene;
@@ -141,7 +142,7 @@ TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
     ReferenceSettings reference_settings;
     reference_settings.samples_per_probe = 16384;
     Expected<std::vector<ReferenceValue>> reference =
-        trace_reference(input, Sky{}, probes, reference_settings);
+        trace_reference(b.input, Sky{}, probes, reference_settings);
     ASSERT_TRUE(reference) << reference.status().to_string();
     double noise = 0.0;
     for (const ReferenceValue& r : *reference) {
