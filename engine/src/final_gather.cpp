@@ -1,7 +1,9 @@
 #include "clusterbake/final_gather.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 #include "clusterbake/form_factor.h"
 #include "clusterbake/sampling.h"
@@ -24,6 +26,38 @@ bool behind(const Bounds3f& b, Vec3f x, Vec3f n) {
     return dot(far - x, n) <= 0.0f;
 }
 
+// Whether a triangle is at least `radii` of its radii (the largest centroid-to-corner distance)
+// from x: a plain distance test, in units of the sender's own size.
+bool at_least_radii_away(const std::array<Vec3f, 3>& c, Vec3f x, double radii) {
+    const Vec3f centroid = (c[0] + c[1] + c[2]) * (1.0f / 3.0f);
+    float radius2 = 0.0f;
+    for (const Vec3f& v : c) radius2 = std::max(radius2, dot(v - centroid, v - centroid));
+    return double(dot(centroid - x, centroid - x)) >= radii * radii * double(radius2);
+}
+
+// Per surface element, how far its leaves' B spread: (max - min) / mean of the largest
+// channel (0 for leaves and clusters).
+std::vector<float> relative_spreads(const RadiositySolution& solution) {
+    const ElementHierarchy& elements = solution.elements;
+    std::vector<Vec3f> lo(elements.size()), hi(elements.size());
+    std::vector<float> spread(elements.size(), 0.0f);
+    // Children of a split surface have larger ids than their parent: one pass from the end.
+    for (size_t i = elements.size(); i-- > 0;) {
+        const uint32_t e = uint32_t(i);
+        if (elements.is_cluster(e)) continue;
+        const uint32_t k = elements.child_count(e);
+        lo[e] = k == 0 ? solution.radiosity[e] : Vec3f(INFINITY);
+        hi[e] = k == 0 ? solution.radiosity[e] : Vec3f{};
+        for (uint32_t j = 0; j < k; ++j) {
+            lo[e] = min(lo[e], lo[elements.child(e, j)]);
+            hi[e] = max(hi[e], hi[elements.child(e, j)]);
+        }
+        const float mean = max_component(solution.radiosity[e]);
+        if (k > 0) spread[e] = mean > 0.0f ? max_component(hi[e] - lo[e]) / mean : INFINITY;
+    }
+    return spread;
+}
+
 }  // namespace
 
 FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
@@ -33,15 +67,45 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
       // Without a sky, DirectLight's escape directions only feed the solver's normalisation.
       direct_(scene, sky, visibility,
               sky && sky->emits() ? std::clamp(settings.sky_samples, 1, 4096) : 1),
-      settings_(settings) {
+      settings_(settings), spread_(relative_spreads(solution)) {
     settings_.rays = std::clamp(settings_.rays, 1, 1'000'000);
+    settings_.near_rays = std::clamp(settings_.near_rays, 1, 1'000'000);
 }
 
 size_t FinalGather::rays() const { return rays_.load(std::memory_order_relaxed); }
 
 Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index) const {
+    return gather(x, triangle, index, settings_.rays, settings_.near_radii > 0.0);
+}
+
+bool FinalGather::sees(Vec3f x, uint32_t triangle, uint32_t e) const {
+    const ElementHierarchy& elements = solution_.elements;
+    const Vec3f y = elements.centroid(e);
+    if (!(dot(y - x, scene_.normal[triangle]) > 0.0f)) return false;  // behind x's tangent plane
+    if (!visibility_) return true;
+    const ShadowSegment segment{x, y, triangle, elements.triangle(e)};
+    uint8_t visible = 0;
+    visibility_->visible(std::span<const ShadowSegment>(&segment, 1),
+                         std::span<uint8_t>(&visible, 1));
+    rays_.fetch_add(1, std::memory_order_relaxed);
+    return visible != 0;
+}
+
+Vec3f FinalGather::regathered_radiosity(uint32_t e) const {
+    const ElementHierarchy& elements = solution_.elements;
+    // Seeded by the element alone: every point near it sees the same re-gathered B.
+    const uint64_t index = mix_bits(0x6e6561725f6761ull ^ e);
+    const Vec3f h = gather(elements.centroid(e), elements.triangle(e), index,
+                           settings_.near_rays, false);
+    const Vec3f rho = scene_.materials[elements.material(e)].reflectance;
+    return max(solution_.radiosity[e] + rho * (h - solution_.irradiance[e]), Vec3f{});
+}
+
+Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget,
+                          bool regather_near) const {
     const ElementHierarchy& elements = solution_.elements;
     const Vec3f n = scene_.normal[triangle];
+    const float far_spread = regather_near ? settings_.far_spread : settings_.near_far_spread;
 
     // Unoccluded pass over the element tree, skipping what cannot send light to x.
     std::vector<Share> shares;
@@ -52,16 +116,26 @@ Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index) const 
         stack.pop_back();
         if (max_component(solution_.radiosity[e]) <= 0.0f) continue;  // nothing lit below
         if (behind(elements.bounds(e), x, n)) continue;
-        if (const uint32_t k = elements.child_count(e); k > 0) {
+        const bool surface = elements.is_surface(e);
+        // A plane sees nothing of itself (the whole subtree of x's own triangle).
+        if (surface && elements.triangle(e) == triangle) continue;
+        const uint32_t k = elements.child_count(e);
+        // A far, evenly lit split surface is one sender (FinalGatherSettings::far_radii).
+        const bool as_one = k > 0 && surface && settings_.far_radii > 0.0 &&
+                            spread_[e] <= far_spread &&
+                            at_least_radii_away(elements.corners(e), x, settings_.far_radii);
+        if (k > 0 && !as_one) {
             for (uint32_t i = 0; i < k; ++i) stack.push_back(elements.child(e, i));
             continue;
         }
-        if (elements.triangle(e) == triangle) continue;  // a plane sees nothing of itself
         const std::array<Vec3f, 3>& c = elements.corners(e);
         const double f =
             point_to_triangle_form_factor(x, n, c[0], c[1], c[2], Sidedness::kOneSided);
         if (!(f > 0.0)) continue;
-        const Vec3f h = solution_.radiosity[e] * float(f);
+        const bool near = regather_near && k == 0 &&
+                          !at_least_radii_away(c, x, settings_.near_radii) &&
+                          sees(x, triangle, e);
+        const Vec3f h = (near ? regathered_radiosity(e) : solution_.radiosity[e]) * float(f);
         const double w = double(h.x) + h.y + h.z;
         shares.push_back({e, h, w});
         total += w;
@@ -83,7 +157,7 @@ Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index) const 
     // fraction of its rays, sum K v / sum K with K = cos_x cos_y / r^2 at each ray's point:
     // the plain fraction would weigh a partly hidden element's far and near parts alike (20%
     // low in a penumbra, measured against the closed form).
-    const double budget = settings_.rays;
+    const double budget = ray_budget;
     Pcg32 rng(mix_bits(settings_.seed ^ (index * 0x9e3779b97f4a7c15ull)), 0x9a7e);
     const double offset = rng.next_double();
     struct Ray {

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
+#include <optional>
 
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/embree_visibility.h"
@@ -24,36 +26,61 @@ namespace {
 
 constexpr const char* kCornell = CLUSTERBAKE_SHARED_SCENES "/cornell_box_mcguire/CornellBox-Original.gltf";
 
+// The imported box (the light at Le = 17,12,4), its two-sided solver scene, and a solve.
+struct SolvedCornell {
+    Scene scene;
+    TwoSidedScene two_sided;
+    ClusterTree tree;
+    std::unique_ptr<EmbreeVisibility> visibility;
+    std::optional<RadiositySolution> solution;  // refers to two_sided.scene and tree
+};
+
+std::unique_ptr<SolvedCornell> solve_cornell(const RadiositySettings& base) {
+    auto out = std::make_unique<SolvedCornell>();
+    Expected<ImportResult> imported = import_gltf_file(kCornell);
+    EXPECT_TRUE(imported) << imported.status().to_string();
+    if (!imported) return nullptr;
+    out->scene = std::move(imported->scene);
+    for (Material& m : out->scene.materials)
+        if (m.name == "Light") m.emission = Vec3f{17, 12, 4};
+    out->two_sided = make_two_sided_scene(out->scene);
+    Expected<ClusterTree> tree = build_cluster_tree(out->two_sided.scene);
+    EXPECT_TRUE(tree);
+    Expected<std::unique_ptr<EmbreeVisibility>> visibility =
+        EmbreeVisibility::create(out->two_sided.scene);
+    EXPECT_TRUE(visibility);
+    if (!tree || !visibility) return nullptr;
+    out->tree = std::move(*tree);
+    out->visibility = std::move(*visibility);
+    RadiositySettings settings = base;
+    settings.visibility = out->visibility.get();
+    Expected<RadiositySolution> solution =
+        solve_radiosity(out->two_sided.scene, out->tree, settings);
+    EXPECT_TRUE(solution) << solution.status().to_string();
+    if (!solution) return nullptr;
+    out->solution.emplace(std::move(*solution));
+    return out;
+}
+
 TEST(CornellReference, SolverMatchesThePathTracer) {
     if (!std::filesystem::exists(kCornell)) GTEST_SKIP() << kCornell << " is absent (no ../shared)";
 #ifdef CLUSTERBAKE_SANITIZED
     // An accuracy test (183 s under ASan); the sanitizers check the same code on smaller cases.
     GTEST_SKIP() << "accuracy test, skipped in sanitizer builds";
 #endif
-    Expected<ImportResult> imported = import_gltf_file(kCornell);
-    ASSERT_TRUE(imported) << imported.status().to_string();
-    Scene& scene = imported->scene;
-    for (Material& m : scene.materials)
-        if (m.name == "Light") m.emission = Vec3f{17, 12, 4};
-
-    const TwoSidedScene two_sided = make_two_sided_scene(scene);
-    Expected<ClusterTree> tree = build_cluster_tree(two_sided.scene);
-    ASSERT_TRUE(tree);
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility =
-        EmbreeVisibility::create(two_sided.scene);
-    ASSERT_TRUE(visibility);
-    RadiositySettings settings;  // the default eps
-    settings.visibility = visibility->get();
-    Expected<RadiositySolution> solution = solve_radiosity(two_sided.scene, *tree, settings);
-    ASSERT_TRUE(solution) << solution.status().to_string();
+    const std::unique_ptr<SolvedCornell> s = solve_cornell({});  // the default eps
+    ASSERT_TRUE(s);
+    const RadiositySolution& solution = *s->solution;
 
     // Probes uniform by area over the input triangles, each on the side the bake outputs (the
     // lit one: the inside of the box, the outside of the blocks).
-    const std::vector<uint32_t> sides = output_sides(two_sided, solution->triangle_irradiances());
+    const std::vector<uint32_t> sides =
+        output_sides(s->two_sided, solution.triangle_irradiances());
     constexpr int kProbes = 300;
-    const std::vector<Probe> probes = place_probes(scene, sides, kProbes, 2026);
-    const FinalGather gather(two_sided.scene, *solution, visibility->get(), nullptr);
-    const ProbeResults ours = evaluate_probes(two_sided.scene, *tree, *solution, probes, &gather);
+    const std::vector<Probe> probes = place_probes(s->scene, sides, kProbes, 2026);
+    const FinalGather gather(s->two_sided.scene, solution, s->visibility.get(), nullptr);
+    const ProbeResults ours =
+        evaluate_probes(s->two_sided.scene, s->tree, solution, probes, &gather);
 
     ReferenceSettings reference_settings;
     // The reference's noise is heavy-tailed here (paths that find the bright gap between the
@@ -61,7 +88,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     // from 0.105 to 0.125 even after subtraction; at 16384 it is 2%.
     reference_settings.samples_per_probe = 16384;
     Expected<std::vector<ReferenceValue>> reference =
-        trace_reference(scene, Sky{}, probes, reference_settings);
+        trace_reference(s->scene, Sky{}, probes, reference_settings);
     ASSERT_TRUE(reference) << reference.status().to_string();
 
     for (size_t i = 0; i < probes.size(); ++i) {
@@ -74,13 +101,61 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     ASSERT_GT(e.scored, size_t(kProbes / 2));
     std::printf("  %zu probes (%zu dark): relative RMS %.5f (%.5f before removing the "
                 "reference's noise %.4f), largest %.3f; %zu links, %zu elements\n",
-                e.scored, e.dark, e.net_rms, e.rms, e.noise, e.max, solution->stats.links,
-                solution->stats.elements);
-    // The solver issue's bound. Measured 0.0425 (0.0468 before removing the reference's noise):
+                e.scored, e.dark, e.net_rms, e.rms, e.noise, e.max, solution.stats.links,
+                solution.stats.elements);
+    // The solver issue's bound. Measured 0.0414 (0.0458 before removing the reference's noise;
+    // 0.0427 before near senders were re-gathered, final_gather.h):
     // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 15-20% low, from
     // the energy normalisation, see radiosity.h) and at a probe on a block 1 mm above the floor
     // (35% low: the floor elements beside the block also cover some floor under it).
     EXPECT_LE(e.net_rms, 0.05);
+}
+
+TEST(CornellReference, RegatheringNearSendersMendsTheRoomsEdges) {
+    // Points 1 cm from two of the room's planes (FinalGatherSettings::near_radii says why they
+    // are off), with --sharp's settings at eps 0.03, where the edges were half of the RMS error
+    // of the report's probes. The RMS over these points must fall by at least 30% when the
+    // near senders are gathered again; measured below.
+    if (!std::filesystem::exists(kCornell)) GTEST_SKIP() << kCornell << " is absent (no ../shared)";
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "accuracy test, skipped in sanitizer builds";
+#endif
+    RadiositySettings settings;
+    settings.eps = 0.03;
+    settings.resolve_sharp_changes();
+    const std::unique_ptr<SolvedCornell> s = solve_cornell(settings);
+    ASSERT_TRUE(s);
+    // The room: x in [-1.02, 1], y in [0, 1.99], back wall z = -1.04, open front.
+    const double x0 = -1.02, x1 = 1.0, y1 = 1.99, z0 = -1.04, in = 0.01;
+    std::vector<Probe> probes;
+    for (int i = 0; i < 8; ++i) {
+        const double t = 0.1 + 0.8 * (i + 0.5) / 8.0;
+        const double x = x0 + (x1 - x0) * t, y = y1 * t, z = z0 + 2.0 * t;
+        probes.push_back({{x, y1, z0 + in}, {0, -1, 0}});  // ceiling along the back wall
+        probes.push_back({{x, 0.0, z0 + in}, {0, 1, 0}});  // floor along the back wall
+        probes.push_back({{x0 + in, y, z0}, {0, 0, 1}});   // back wall along the left wall
+        probes.push_back({{x1 - in, y1, z}, {0, -1, 0}});  // ceiling along the right wall
+    }
+    ReferenceSettings reference_settings;
+    reference_settings.samples_per_probe = 16384;
+    Expected<std::vector<ReferenceValue>> reference =
+        trace_reference(s->scene, Sky{}, probes, reference_settings);
+    ASSERT_TRUE(reference) << reference.status().to_string();
+
+    FinalGatherSettings plain;
+    plain.near_radii = 0.0;
+    const FinalGather once(s->two_sided.scene, *s->solution, s->visibility.get(), nullptr, plain);
+    const FinalGather twice(s->two_sided.scene, *s->solution, s->visibility.get(), nullptr);
+    const auto error = [&](const FinalGather& gather) {
+        return probe_errors(
+            evaluate_probes(s->two_sided.scene, s->tree, *s->solution, probes, &gather).irradiance,
+            *reference);
+    };
+    const ProbeErrorStats a = error(once), b = error(twice);
+    std::printf("  %zu edge probes: relative RMS %.4f gathered once, %.4f with near senders "
+                "re-gathered (reference noise %.4f)\n", b.scored, a.net_rms, b.net_rms, b.noise);
+    EXPECT_GE(b.scored, probes.size() * 3 / 4);
+    EXPECT_LT(b.net_rms, 0.7 * a.net_rms);
 }
 
 }  // namespace

@@ -9,8 +9,11 @@
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/embree_visibility.h"
 #include "clusterbake/form_factor.h"
+#include "clusterbake/path_tracer.h"
+#include "clusterbake/probe_error.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/sampling.h"
+#include "clusterbake/scene_generators.h"
 #include "clusterbake/two_sided.h"
 #include "test_scenes.h"
 
@@ -170,6 +173,50 @@ TEST(FinalGather, SeesNothingOfItsSurfacesTwin) {
     }
     std::printf("  worst relative error on the top: %.2e\n", worst);
     EXPECT_LT(worst, 1e-3);
+}
+
+TEST(FinalGather, RegatheringNearSendersMendsTheRoomsEdges) {
+    // Points 1 cm from two walls of the Cornell box (scene_generators.h, 0.55 m) take most of
+    // their light from the leaves on both sides of the edge, and those are solved too bright:
+    // their inherited links carry what their larger ancestors see of the room. Gathering those
+    // leaves' B again at their centroids (FinalGatherSettings::near_radii) must bring the edge
+    // points closer to the path tracer: measured 0.0183 -> 0.0146 at eps 0.03 (reference noise
+    // 0.0046), bound 10% lower. (On the Cornell box of ../shared, with its lamp's 1 cm gap, the
+    // gain is larger: CornellReference.RegatheringNearSendersMendsTheRoomsEdges.)
+    Scene scene = make_cornell_box();
+    const Bounds3f box = scene.bounds();
+    const std::unique_ptr<Solved> s = solve(scene, 0.03);
+    const Vec3f lo = box.lower, hi = box.upper;
+    constexpr float kIn = 0.01f;  // m from each of the two walls
+    std::vector<Probe> probes;
+    for (int i = 0; i < 8; ++i) {
+        const float t = (i + 0.5f) / 8.0f;
+        const float x = lo.x + (hi.x - lo.x) * (0.1f + 0.8f * t);
+        const float y = lo.y + (hi.y - lo.y) * (0.1f + 0.8f * t);
+        // Ceiling and floor along the back wall, back wall along the side walls.
+        probes.push_back({{x, hi.y - 1e-4, hi.z - kIn}, {0, -1, 0}});
+        probes.push_back({{x, lo.y + 1e-4, hi.z - kIn}, {0, 1, 0}});
+        probes.push_back({{lo.x + kIn, y, hi.z - 1e-4}, {0, 0, -1}});
+        probes.push_back({{hi.x - kIn, y, hi.z - 1e-4}, {0, 0, -1}});
+    }
+    ReferenceSettings reference_settings;
+    reference_settings.samples_per_probe = 16384;
+    Expected<std::vector<ReferenceValue>> reference =
+        trace_reference(scene, Sky{}, probes, reference_settings);
+    ASSERT_TRUE(reference) << reference.status().to_string();
+
+    FinalGatherSettings plain;
+    plain.near_radii = 0.0;
+    const FinalGather once(s->scene, *s->solution, s->visibility.get(), nullptr, plain);
+    const FinalGather twice(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const ProbeErrorStats a = probe_errors(
+        evaluate_probes(s->scene, s->tree, *s->solution, probes, &once).irradiance, *reference);
+    const ProbeErrorStats b = probe_errors(
+        evaluate_probes(s->scene, s->tree, *s->solution, probes, &twice).irradiance, *reference);
+    std::printf("  %zu edge probes: relative RMS %.4f gathered once, %.4f with near senders "
+                "re-gathered (reference noise %.4f)\n", b.scored, a.net_rms, b.net_rms, b.noise);
+    EXPECT_EQ(a.scored, probes.size());
+    EXPECT_LT(b.net_rms, 0.9 * a.net_rms);
 }
 
 }  // namespace

@@ -18,13 +18,19 @@
 // Everything is seeded by (seed, point index), so a value depends on nothing but its inputs and
 // is the same on any thread.
 //
+// Leaves near the point (FinalGatherSettings::near_radii) take a B gathered once more at their
+// own centroid, because the solver's B of a small leaf at a room's edge is least accurate
+// exactly where a nearby point weighs it most.
+//
 // Cost: the unoccluded pass is linear in the leaf count (boxes behind the point's tangent
-// plane and unlit clusters are skipped), the rays are the budget. Meant for probes (hundreds
-// to thousands of points), not for every vertex of a large scene.
+// plane and unlit clusters are skipped), the rays are the budget, and each near sender costs
+// one more such pass (with fewer rays). Meant for probes (hundreds to thousands of points), not
+// for every vertex of a large scene.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
+#include <vector>
 
 #include "clusterbake/direct_light.h"
 #include "clusterbake/radiosity.h"
@@ -39,6 +45,30 @@ struct FinalGatherSettings {
     int rays = 4096;
     int sky_samples = 256;   // sky directions per point (DirectLight); clamped to [1, 4096]
     uint64_t seed = 1;
+    // A second gather for near senders: a leaf whose centroid is within near_radii of its
+    // radii (the largest centroid-to-corner distance) of the point takes, instead of its
+    // solved B, B + rho (H' - H), H' gathered at its centroid with near_rays rays (one level
+    // deep). Why: near a room's edge or a contact, the leaves on both sides are solved too
+    // bright (up to 20% on the Cornell box: their inherited links carry the light their
+    // coarser ancestors see, not what a leaf at the edge sees), and a point there takes most
+    // of its light from them. The gather at the leaf sees the exact geometry. On the Cornell
+    // box with --sharp at eps 0.03 the RMS error over the report's 300 probes fell from 2.25%
+    // to 1.81%, over points 1 cm from two walls from 9.1% to 5.2%. 0 turns it off; near_rays
+    // is clamped to [1, 1e6].
+    double near_radii = 2.0;
+    int near_rays = 512;
+    // A split surface at least far_radii of its radii away whose leaves' B differ by at most
+    // far_spread of its mean B (the largest channel) is gathered as one sender, with its
+    // area-average B, instead of leaf by leaf; near_far_spread in the second gathers, which
+    // only need the near geometry right. Both the rays and the sender's shape stay exact; what
+    // is lost is the variation of B over it, weighed by a kernel that varies little at that
+    // distance. On the Cornell box (--sharp, eps 0.03, 300 probes) this cut the gather with
+    // near senders re-gathered from 0.65 s to 0.21-0.28 s, about what the plain gather took,
+    // with the RMS error unchanged (1.76-1.81% against 1.83%, the noise of the rays).
+    // far_radii <= 0 turns it off.
+    double far_radii = 3.0;
+    float far_spread = 0.1f;
+    float near_far_spread = 0.5f;
 };
 
 class FinalGather {
@@ -57,11 +87,22 @@ public:
     size_t rays() const;
 
 private:
+    // The gather at x; near senders re-gathered when regather_near.
+    Vec3f gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget,
+                 bool regather_near) const;
+    // Leaf e's B with its irradiance gathered at its centroid (FinalGatherSettings::near_radii).
+    Vec3f regathered_radiosity(uint32_t e) const;
+    // Whether x (on `triangle`) sees leaf e's centroid, in front of its tangent plane and
+    // unoccluded: a floor leaf that reaches under a block is not re-gathered in the dark
+    // beneath it for a point on the block's face (measured: -35% became -59% at such a point).
+    bool sees(Vec3f x, uint32_t triangle, uint32_t e) const;
+
     const Scene& scene_;
     const RadiositySolution& solution_;
     const Visibility* visibility_;
     DirectLight direct_;
     FinalGatherSettings settings_;
+    std::vector<float> spread_;  // per element: relative spread of its leaves' B
     mutable std::atomic<size_t> rays_{0};
 };
 
