@@ -219,5 +219,44 @@ TEST(FinalGather, RegatheringNearSendersMendsTheRoomsEdges) {
     EXPECT_LT(b.net_rms, 0.9 * a.net_rms);
 }
 
+TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {
+    // FinalGatherSettings::far_radii: a far split surface whose leaves' B agree within 10% is
+    // one sender. On the generated Cornell box, at points spread over its floor, back wall and
+    // ceiling, the values must stay within 0.2% of the leaf-by-leaf gather (measured 4.8e-4),
+    // and differ somewhere (the lumping is used). Without shadow rays (visibility null), so that
+    // the gathers differ by the lumping alone, not by where their rays went.
+    Scene scene = make_cornell_box();
+    const Bounds3f box = scene.bounds();
+    const std::unique_ptr<Solved> s = solve(scene, 0.03);
+    const Vec3f lo = box.lower, hi = box.upper, size = hi - lo;
+    std::vector<Probe> probes;
+    for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 6; ++j) {
+            const float u = (i + 0.5f) / 6.0f, v = (j + 0.5f) / 6.0f;
+            probes.push_back({{lo.x + size.x * u, lo.y + 1e-4, lo.z + size.z * v}, {0, 1, 0}});
+            probes.push_back({{lo.x + size.x * u, lo.y + size.y * v, hi.z - 1e-4}, {0, 0, -1}});
+            probes.push_back({{lo.x + size.x * u, hi.y - 1e-4, lo.z + size.z * v}, {0, -1, 0}});
+        }
+    FinalGatherSettings leaf_by_leaf;
+    leaf_by_leaf.far_radii = 0.0;
+    const FinalGather exact(s->scene, *s->solution, nullptr, nullptr, leaf_by_leaf);
+    const FinalGather lumped(s->scene, *s->solution, nullptr, nullptr);
+    const ProbeResults a = evaluate_probes(s->scene, s->tree, *s->solution, probes, &exact);
+    const ProbeResults b = evaluate_probes(s->scene, s->tree, *s->solution, probes, &lumped);
+    double worst = 0.0;
+    size_t differ = 0, lit = 0;
+    for (size_t i = 0; i < probes.size(); ++i) {
+        const double x = a.irradiance[i].x, y = b.irradiance[i].x;
+        if (!(x > 0.0)) continue;
+        ++lit;
+        worst = std::max(worst, std::fabs(y - x) / x);
+        differ += y != x;
+    }
+    std::printf("  %zu lit points: %zu differ, by at most %.2e relative\n", lit, differ, worst);
+    EXPECT_GT(lit, probes.size() / 2);
+    EXPECT_GT(differ, 0u);
+    EXPECT_LT(worst, 2e-3);
+}
+
 }  // namespace
 }  // namespace clusterbake
