@@ -132,7 +132,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         const double f =
             point_to_triangle_form_factor(x, n, c[0], c[1], c[2], Sidedness::kOneSided);
         if (!(f > 0.0)) continue;
-        const bool near = regather_near && k == 0 &&
+        const bool near = regather_near && k == 0 && f >= settings_.near_min_form_factor &&
                           !at_least_radii_away(c, x, settings_.near_radii) &&
                           sees(x, triangle, e);
         const Vec3f h = (near ? regathered_radiosity(e) : solution_.radiosity[e]) * float(f);

@@ -103,7 +103,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
                 "reference's noise %.4f), largest %.3f; %zu links, %zu elements\n",
                 e.scored, e.dark, e.net_rms, e.rms, e.noise, e.max, solution.stats.links,
                 solution.stats.elements);
-    // The solver issue's bound. Measured 0.0414 (0.0458 before removing the reference's noise;
+    // The solver issue's bound. Measured 0.0415 (0.0459 before removing the reference's noise;
     // 0.0427 before near senders were re-gathered, final_gather.h):
     // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 15-20% low, from
     // the energy normalisation, see radiosity.h) and at a probe on a block 1 mm above the floor

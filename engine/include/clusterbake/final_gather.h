@@ -53,10 +53,14 @@ struct FinalGatherSettings {
     // coarser ancestors see, not what a leaf at the edge sees), and a point there takes most
     // of its light from them. The gather at the leaf sees the exact geometry. On the Cornell
     // box with --sharp at eps 0.03 the RMS error over the report's 300 probes fell from 2.25%
-    // to 1.81%, over points 1 cm from two walls from 9.1% to 5.2%. 0 turns it off; near_rays
+    // to 1.81%, over points 1 cm from two walls from 9.0% to 5.1%. 0 turns it off; near_rays
     // is clamped to [1, 1e6].
     double near_radii = 2.0;
     int near_rays = 512;
+    // ... and only a leaf the point sees with at least this form factor, so that a point takes
+    // at most 1 / near_min_form_factor second gathers (on a finely tessellated curved surface
+    // every neighbour is near, but nearly coplanar: it sends little).
+    double near_min_form_factor = 0.01;
     // A split surface at least far_radii of its radii away whose leaves' B differ by at most
     // far_spread of its mean B (the largest channel) is gathered as one sender, with its
     // area-average B, instead of leaf by leaf; near_far_spread in the second gathers, which
