@@ -35,8 +35,8 @@ bool at_least_radii_away(const std::array<Vec3f, 3>& c, Vec3f x, double radii) {
     return double(dot(centroid - x, centroid - x)) >= radii * radii * double(radius2);
 }
 
-// Per surface element, how far its leaves' B spread: (max - min) / mean of the largest
-// channel (0 for leaves and clusters).
+// Per split surface element, how far its leaves' B spread: (max - min) / mean of the largest
+// channel; infinite for an unlit one, 0 for leaves and clusters (never gathered as one).
 std::vector<float> relative_spreads(const RadiositySolution& solution) {
     const ElementHierarchy& elements = solution.elements;
     std::vector<Vec3f> lo(elements.size()), hi(elements.size());
