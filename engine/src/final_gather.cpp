@@ -26,10 +26,11 @@ bool behind(const Bounds3f& b, Vec3f x, Vec3f n) {
     return dot(far - x, n) <= 0.0f;
 }
 
-// Whether a triangle is at least `radii` of its radii (the largest centroid-to-corner distance)
-// from x: a plain distance test, in units of the sender's own size.
-bool at_least_radii_away(const std::array<Vec3f, 3>& c, Vec3f x, double radii) {
-    const Vec3f centroid = (c[0] + c[1] + c[2]) * (1.0f / 3.0f);
+// Whether surface element e is at least `radii` of its radii (the largest centroid-to-corner
+// distance) from x: a plain distance test, in units of the sender's own size.
+bool at_least_radii_away(const ElementHierarchy& elements, uint32_t e, Vec3f x, double radii) {
+    const std::array<Vec3f, 3>& c = elements.corners(e);
+    const Vec3f centroid = elements.centroid(e);
     float radius2 = 0.0f;
     for (const Vec3f& v : c) radius2 = std::max(radius2, dot(v - centroid, v - centroid));
     return double(dot(centroid - x, centroid - x)) >= radii * radii * double(radius2);
@@ -123,7 +124,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         // A far, evenly lit split surface is one sender (FinalGatherSettings::far_radii).
         const bool as_one = k > 0 && surface && settings_.far_radii > 0.0 &&
                             spread_[e] <= far_spread &&
-                            at_least_radii_away(elements.corners(e), x, settings_.far_radii);
+                            at_least_radii_away(elements, e, x, settings_.far_radii);
         if (k > 0 && !as_one) {
             for (uint32_t i = 0; i < k; ++i) stack.push_back(elements.child(e, i));
             continue;
@@ -133,7 +134,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
             point_to_triangle_form_factor(x, n, c[0], c[1], c[2], Sidedness::kOneSided);
         if (!(f > 0.0)) continue;
         const bool near = regather_near && k == 0 && f >= settings_.near_min_form_factor &&
-                          !at_least_radii_away(c, x, settings_.near_radii) &&
+                          !at_least_radii_away(elements, e, x, settings_.near_radii) &&
                           sees(x, triangle, e);
         const Vec3f h = (near ? regathered_radiosity(e) : solution_.radiosity[e]) * float(f);
         const double w = double(h.x) + h.y + h.z;
