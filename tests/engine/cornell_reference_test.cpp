@@ -9,10 +9,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <optional>
 
-#include "clusterbake/cluster_build.h"
-#include "clusterbake/embree_visibility.h"
+#include "clusterbake/final_gather.h"
 #include "clusterbake/gltf_import.h"
 #include "clusterbake/path_tracer.h"
 #include "clusterbake/probe_error.h"
@@ -20,22 +18,21 @@
 #include "clusterbake/radiosity.h"
 #include "clusterbake/sampling.h"
 #include "clusterbake/two_sided.h"
+#include "solved_scene.h"
 
 namespace clusterbake {
 namespace {
 
 constexpr const char* kCornell = CLUSTERBAKE_SHARED_SCENES "/cornell_box_mcguire/CornellBox-Original.gltf";
 
-// The imported box (the light at Le = 17,12,4), its two-sided solver scene, and a solve.
+// The imported box (the light at Le = 17,12,4), its two-sided solver scene, and a solve of it.
 struct SolvedCornell {
     Scene scene;
     TwoSidedScene two_sided;
-    ClusterTree tree;
-    std::unique_ptr<EmbreeVisibility> visibility;
-    std::optional<RadiositySolution> solution;  // refers to two_sided.scene and tree
+    std::unique_ptr<testing::SolvedScene> solved;  // of two_sided.scene
 };
 
-std::unique_ptr<SolvedCornell> solve_cornell(const RadiositySettings& base) {
+std::unique_ptr<SolvedCornell> solve_cornell(const RadiositySettings& settings) {
     auto out = std::make_unique<SolvedCornell>();
     Expected<ImportResult> imported = import_gltf_file(kCornell);
     EXPECT_TRUE(imported) << imported.status().to_string();
@@ -44,21 +41,11 @@ std::unique_ptr<SolvedCornell> solve_cornell(const RadiositySettings& base) {
     for (Material& m : out->scene.materials)
         if (m.name == "Light") m.emission = Vec3f{17, 12, 4};
     out->two_sided = make_two_sided_scene(out->scene);
-    Expected<ClusterTree> tree = build_cluster_tree(out->two_sided.scene);
-    EXPECT_TRUE(tree);
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility =
-        EmbreeVisibility::create(out->two_sided.scene);
-    EXPECT_TRUE(visibility);
-    if (!tree || !visibility) return nullptr;
-    out->tree = std::move(*tree);
-    out->visibility = std::move(*visibility);
-    RadiositySettings settings = base;
-    settings.visibility = out->visibility.get();
-    Expected<RadiositySolution> solution =
-        solve_radiosity(out->two_sided.scene, out->tree, settings);
-    EXPECT_TRUE(solution) << solution.status().to_string();
-    if (!solution) return nullptr;
-    out->solution.emplace(std::move(*solution));
+    Expected<std::unique_ptr<testing::SolvedScene>> solved =
+        testing::solve_with_visibility(out->two_sided.scene, settings);
+    EXPECT_TRUE(solved) << solved.status().to_string();
+    if (!solved) return nullptr;
+    out->solved = std::move(*solved);
     return out;
 }
 
@@ -70,7 +57,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
 #endif
     const std::unique_ptr<SolvedCornell> s = solve_cornell({});  // the default eps
     ASSERT_TRUE(s);
-    const RadiositySolution& solution = *s->solution;
+    const RadiositySolution& solution = *s->solved->solution;
 
     // Probes uniform by area over the input triangles, each on the side the bake outputs (the
     // lit one: the inside of the box, the outside of the blocks).
@@ -78,9 +65,9 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
         output_sides(s->two_sided, solution.triangle_irradiances());
     constexpr int kProbes = 300;
     const std::vector<Probe> probes = place_probes(s->scene, sides, kProbes, 2026);
-    const FinalGather gather(s->two_sided.scene, solution, s->visibility.get(), nullptr);
+    const FinalGather gather(s->solved->scene, solution, s->solved->visibility.get(), nullptr);
     const ProbeResults ours =
-        evaluate_probes(s->two_sided.scene, s->tree, solution, probes, &gather);
+        evaluate_probes(s->solved->scene, s->solved->tree, solution, probes, &gather);
 
     ReferenceSettings reference_settings;
     // The reference's noise is heavy-tailed here (paths that find the bright gap between the
@@ -144,12 +131,13 @@ TEST(CornellReference, RegatheringNearSendersMendsTheRoomsEdges) {
 
     FinalGatherSettings plain;
     plain.near_radii = 0.0;
-    const FinalGather once(s->two_sided.scene, *s->solution, s->visibility.get(), nullptr, plain);
-    const FinalGather twice(s->two_sided.scene, *s->solution, s->visibility.get(), nullptr);
+    const testing::SolvedScene& solved = *s->solved;
+    const FinalGather once(solved.scene, *solved.solution, solved.visibility.get(), nullptr, plain);
+    const FinalGather twice(solved.scene, *solved.solution, solved.visibility.get(), nullptr);
     const auto error = [&](const FinalGather& gather) {
-        return probe_errors(
-            evaluate_probes(s->two_sided.scene, s->tree, *s->solution, probes, &gather).irradiance,
-            *reference);
+        const ProbeResults values =
+            evaluate_probes(solved.scene, solved.tree, *solved.solution, probes, &gather);
+        return probe_errors(values.irradiance, *reference);
     };
     const ProbeErrorStats a = error(once), b = error(twice);
     std::printf("  %zu edge probes: relative RMS %.4f gathered once, %.4f with near senders "

@@ -4,10 +4,7 @@
 
 #include <cmath>
 #include <memory>
-#include <optional>
 
-#include "clusterbake/cluster_build.h"
-#include "clusterbake/embree_visibility.h"
 #include "clusterbake/form_factor.h"
 #include "clusterbake/path_tracer.h"
 #include "clusterbake/probe_error.h"
@@ -15,6 +12,7 @@
 #include "clusterbake/sampling.h"
 #include "clusterbake/scene_generators.h"
 #include "clusterbake/two_sided.h"
+#include "solved_scene.h"
 #include "test_scenes.h"
 
 namespace clusterbake {
@@ -23,34 +21,20 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 
-struct Solved {
-    Scene scene;
-    ClusterTree tree;
-    std::unique_ptr<EmbreeVisibility> visibility;
-    std::optional<RadiositySolution> solution;  // refers to scene and tree
-};
+using testing::SolvedScene;
 
-// `scene` solved at eps, with Embree visibility.
-std::unique_ptr<Solved> solve(Scene scene, double eps) {
-    auto out = std::make_unique<Solved>();
-    out->scene = std::move(scene);
-    Expected<ClusterTree> tree = build_cluster_tree(out->scene);
-    EXPECT_TRUE(tree);
-    out->tree = std::move(*tree);
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(out->scene);
-    EXPECT_TRUE(visibility);
-    out->visibility = std::move(*visibility);
+// `scene` solved at eps with Embree visibility; null (the failure recorded) if that fails.
+std::unique_ptr<SolvedScene> solve(Scene scene, double eps) {
     RadiositySettings settings;
     settings.eps = eps;
-    settings.visibility = out->visibility.get();
-    Expected<RadiositySolution> solution = solve_radiosity(out->scene, out->tree, settings);
-    EXPECT_TRUE(solution) << solution.status().to_string();
-    out->solution.emplace(std::move(*solution));
-    return out;
+    Expected<std::unique_ptr<SolvedScene>> solved =
+        testing::solve_with_visibility(std::move(scene), settings);
+    EXPECT_TRUE(solved) << solved.status().to_string();
+    return solved ? std::move(*solved) : nullptr;
 }
 
 // A deliberately coarse solve (eps 0.3), so that leaf values are far from point values.
-std::unique_ptr<Solved> solve_coarse(bool blocker) {
+std::unique_ptr<SolvedScene> solve_coarse(bool blocker) {
     return solve(testing::floor_under_emitter(8, blocker), 0.3);  // see test_scenes.h
 }
 
@@ -68,7 +52,7 @@ TEST(FinalGather, MatchesTheClosedFormAtPointsWhereLeafValuesDoNot) {
     // exact and every shadow ray is visible, so it must match to 1e-4 (float rounding); the leaf
     // constants of the coarse solve are off by more than 5% somewhere, which is why probes are
     // gathered.
-    const std::unique_ptr<Solved> s = solve_coarse(false);
+    const std::unique_ptr<SolvedScene> s = solve_coarse(false);
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
     const std::vector<Probe> probes = floor_probes(-1.9, 1.9, 0.3, 40);
     const ProbeResults gathered = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
@@ -94,7 +78,7 @@ TEST(FinalGather, ShadowAndPenumbraMatchTheClosedForm) {
     // ex > 2 - x (the lines from it pass the blocker's edge x = 1 at height 0.5), so
     // H = E * F(x -> strip). Tolerance 3% + 2e-4 W/m^2 (under 1% of the unshadowed value): the
     // gather's visibility is a Monte Carlo estimate (1.8% the largest error measured).
-    const std::unique_ptr<Solved> s = solve_coarse(true);
+    const std::unique_ptr<SolvedScene> s = solve_coarse(true);
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
     const std::vector<Probe> hidden = floor_probes(-1.4, 1.4, 0.2, 15);
     const ProbeResults dark = evaluate_probes(s->scene, s->tree, *s->solution, hidden, &gather);
@@ -114,7 +98,7 @@ TEST(FinalGather, ShadowAndPenumbraMatchTheClosedForm) {
 TEST(FinalGather, IsDeterministic) {
     // Seeded per probe: the same values, bit for bit, on a second run (evaluate_probes runs the
     // probes on TBB threads in whatever order).
-    const std::unique_ptr<Solved> s = solve_coarse(true);
+    const std::unique_ptr<SolvedScene> s = solve_coarse(true);
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
     const std::vector<Probe> probes = floor_probes(-1.9, 1.9, 0.7, 64);
     const ProbeResults a = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
@@ -153,7 +137,7 @@ TEST(FinalGather, SeesNothingOfItsSurfacesTwin) {
     input.objects[0].triangle_count = uint32_t(input.triangle_count());
     ASSERT_GT(dot(input.normal[0], up), 0.99f);
 
-    const std::unique_ptr<Solved> s = solve(make_two_sided_scene(input).scene, 0.05);
+    const std::unique_ptr<SolvedScene> s = solve(make_two_sided_scene(input).scene, 0.05);
     ASSERT_TRUE(s->solution.has_value());
 
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
@@ -185,7 +169,7 @@ TEST(FinalGather, RegatheringNearSendersMendsTheRoomsEdges) {
     // gain is larger: CornellReference.RegatheringNearSendersMendsTheRoomsEdges.)
     Scene scene = make_cornell_box();
     const Bounds3f box = scene.bounds();
-    const std::unique_ptr<Solved> s = solve(scene, 0.03);
+    const std::unique_ptr<SolvedScene> s = solve(scene, 0.03);
     const Vec3f lo = box.lower, hi = box.upper;
     constexpr float kIn = 0.01f;  // m from each of the two walls
     std::vector<Probe> probes;
@@ -227,7 +211,7 @@ TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {
     // the gathers differ by the lumping alone, not by where their rays went.
     Scene scene = make_cornell_box();
     const Bounds3f box = scene.bounds();
-    const std::unique_ptr<Solved> s = solve(scene, 0.03);
+    const std::unique_ptr<SolvedScene> s = solve(scene, 0.03);
     const Vec3f lo = box.lower, hi = box.upper, size = hi - lo;
     std::vector<Probe> probes;
     for (int i = 0; i < 6; ++i)
