@@ -17,6 +17,7 @@
 #include "clusterbake/form_factor.h"
 #include "clusterbake/sampling.h"
 #include "link_evaluator.h"
+#include "sweep_links.h"
 
 namespace clusterbake {
 namespace {
@@ -86,6 +87,7 @@ public:
             }
             if (round > 0 && refined == 0) break;
             if (Status s = prepare_leaves(); !s) return s;
+            sweep_links_.build(elements_, links_);
             normalise();
             if (Status s = solve(); !s) return s;
             if (out_of_time()) break;
@@ -384,19 +386,25 @@ private:
         return split;
     }
 
-    // Keeps the link, or splits it if the oracle asks and a side can split, queueing the
-    // children's links in `pairs`.
-    size_t keep_or_split(uint32_t r, const Link& link, std::vector<ElementPair>& pairs) {
-        const uint32_t s = link.sender;
-        const bool both_surfaces = elements_.is_surface(r) && elements_.is_surface(s);
+    // Whether the link r <- link.sender is to be split (if a side can split). It reads only
+    // the last solve's state, so refine_all asks it for all links in parallel.
+    bool wants_refinement(uint32_t r, const Link& link) const {
+        if (cut_short_) return false;
+        const bool both_surfaces = elements_.is_surface(r) && elements_.is_surface(link.sender);
         // A cluster's oriented-point transfer is only an approximation at a distance: however
         // little light a near cluster link carries now (nothing yet, before the first solve),
         // it could carry unbounded gain later, so near links are always refined.
         const bool near_cluster_link =
             !both_surfaces && link.coefficient > 0.0f &&
             link.t_upper > kMaxClusterFormFactor * link.coefficient;
-        const bool refine = !cut_short_ && (near_cluster_link || should_refine(r, link));
-        if (!refine || (!splittable(r) && !splittable(s))) {
+        return near_cluster_link || should_refine(r, link);
+    }
+
+    // Keeps the link, or splits it if the oracle asks and a side can split, queueing the
+    // children's links in `pairs`.
+    size_t keep_or_split(uint32_t r, const Link& link, std::vector<ElementPair>& pairs) {
+        const uint32_t s = link.sender;
+        if (!wants_refinement(r, link) || (!splittable(r) && !splittable(s))) {
             // A link whose samples all missed may still carry light (its upper bound says how
             // much): it is kept, carrying nothing, so that a later round, with the scene lit
             // and the threshold lower, can refine it. Dropping it would lose that light for good.
@@ -428,18 +436,38 @@ private:
 
     // Re-examines every link with the current radiosities; returns how many were split. Links
     // that stay keep their coefficient, so no form factor or visibility is computed twice.
+    // Which links the oracle wants split is decided for all receivers in parallel, each list
+    // partitioned stably into the links it keeps and, at its end, the candidates; only these
+    // are then kept or split one by one in order, since splitting grows the hierarchy. In a
+    // late round most links stay, and this serial pass over all 1M links of the Cornell box
+    // with --sharp had cost 0.07 s a round.
     size_t refine_all() {
-        std::vector<std::pair<uint32_t, Link>> old;
-        for (uint32_t r = 0; r < links_.size(); ++r)
-            for (const Link& l : links_[r]) old.push_back({r, l});
-        for (auto& list : links_) list.clear();
+        const uint32_t n = uint32_t(links_.size());
+        std::vector<uint32_t> kept(n);
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 256),
+                          [&](const tbb::blocked_range<uint32_t>& range) {
+                              for (uint32_t r = range.begin(); r < range.end(); ++r) {
+                                  std::vector<Link>& list = links_[r];
+                                  const auto stays = std::stable_partition(
+                                      list.begin(), list.end(), [&](const Link& l) {
+                                          return !wants_refinement(r, l);
+                                      });
+                                  kept[r] = uint32_t(stays - list.begin());
+                              }
+                          });
         size_t split = 0;
         std::vector<ElementPair> pairs;
-        for (const auto& [r, l] : old) {
-            if (poll_cancelled()) return split;
-            split += keep_or_split(r, l, pairs);
+        std::vector<Link> candidates;
+        for (uint32_t r = 0; r < n; ++r) {
+            if (kept[r] == links_[r].size()) continue;
+            candidates.assign(links_[r].begin() + kept[r], links_[r].end());
+            links_[r].resize(kept[r]);
+            // keep_or_split may grow links_, so links_[r] is looked up again for every link.
+            for (const Link& l : candidates) {
+                if (poll_cancelled()) return split;
+                split += keep_or_split(r, l, pairs);
+            }
         }
-        std::vector<std::pair<uint32_t, Link>>().swap(old);
         return split + refine_pairs(std::move(pairs));
     }
 
@@ -527,8 +555,7 @@ private:
             const bool isotropic =
                 settings_.cluster_transfer == RadiositySettings::ClusterTransfer::kIsotropic;
             Vec3f at_centre = from_above;  // isotropic: one irradiance for all below
-            for (const Link& l : links_[e]) {
-                if (l.coefficient == 0.0f) continue;
+            for (const SweepLinks::Entry& l : sweep_links_.senders(e)) {
                 const Vec3f source = elements_.centroid(l.sender);
                 const Vec3f i = intensity(b, l.sender, direction(source, centre)) * l.coefficient;
                 if (isotropic) {
@@ -553,15 +580,12 @@ private:
         if (take_pending && leaf)
             for (const PendingLight& light : pending_) h += received(light, x, n);
         const Vec3f inherited = h;  // at a leaf: all that its ancestors' links bring
-        for (const Link& l : links_[e]) {
-            if (l.coefficient == 0.0f) continue;
-            if (elements_.is_surface(l.sender)) {
-                h += b[l.sender] * l.coefficient;
-            } else {
-                const Vec3f source = elements_.centroid(l.sender);
-                h += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
-                              x, n);
-            }
+        for (const SweepLinks::Entry& l : sweep_links_.surface_senders(e))
+            h += b[l.sender] * l.coefficient;
+        for (const SweepLinks::Entry& l : sweep_links_.cluster_senders(e)) {
+            const Vec3f source = elements_.centroid(l.sender);
+            h += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
+                          x, n);
         }
         if (leaf) {
             if (pass == Pass::kCoverage) {
@@ -799,6 +823,7 @@ private:
     double max_reflectance_ = 0.0;          // of any material
     std::vector<Vec3f> change_;             // leaves: the change of B in the last sweep
     std::vector<std::vector<Link>> links_;  // by receiver element
+    SweepLinks sweep_links_;                // links_ packed for the sweeps of a round
     std::vector<PendingLight> pending_;
     float min_area_ = 0.0f;
     float finest_area_ = 0.0f;  // below min_area_ only at sharp changes (sharp_change_levels)
