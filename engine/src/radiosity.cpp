@@ -48,6 +48,11 @@ constexpr float kMaxNormalisation = 1.5f;
 constexpr float kSharpRelative = 0.2f;
 constexpr double kSharpAbsolute = 30.0;
 constexpr float kContactReach = 2.0f;
+// Refinement stops after a round that split fewer than this fraction of the links. Measured on
+// the Cornell box of ../shared with --sharp: at eps 0.03 round 5 split 661 links of 1.02M and
+// round 6 then 6 more; at eps 0.05 round 6 split 220 of 551k and round 7 one. Each such round
+// costs 0.04-0.05 s (re-examining, packing and solving) for nothing the probes can see.
+constexpr double kNegligibleSplits = 1e-3;
 
 // Light that a receiving cluster passes down to its surfaces: an intensity (W/sr) leaving a
 // point. Each surface below weighs it by its own cosine and distance.
@@ -91,6 +96,9 @@ public:
             normalise();
             if (Status s = solve(); !s) return s;
             if (out_of_time()) break;
+            // A round that split only a handful of links moved the solution too little for the
+            // next to find more (kNegligibleSplits).
+            if (round > 0 && double(refined) < kNegligibleSplits * double(link_count())) break;
         }
         count_statistics();
         estimate_error();
@@ -762,9 +770,14 @@ private:
         pull(e);
     }
 
+    size_t link_count() const {
+        size_t n = 0;
+        for (const auto& list : links_) n += list.size();
+        return n;
+    }
+
     void count_statistics() {
-        stats_.links = 0;
-        for (const auto& list : links_) stats_.links += list.size();
+        stats_.links = link_count();
         stats_.elements = 0;
         for (uint32_t e = 0; e < elements_.size(); ++e)
             if (is_leaf_surface(e)) ++stats_.elements;
