@@ -38,7 +38,11 @@ struct DirectLightSample {
     // (a Monte Carlo estimate per point would be too noisy to judge by); sky light is smooth
     // except in contact shadows, which the links' refinement resolves for the bounced light.
     float spread = 0.0f;
-    float escaped = 0.0f;   // fraction of the escape directions that leave the scene
+    // The fraction of the escape directions that leave the scene. Without a sky only whether
+    // any does matters (the solver's enclosed leaves): tracing then stops at the first group of
+    // a quarter of the directions with one that escapes, and this is the fraction of those
+    // traced.
+    float escaped = 0.0f;
     size_t rays = 0;
 };
 
