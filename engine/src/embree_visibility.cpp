@@ -284,7 +284,7 @@ void EmbreeVisibility::trace(std::span<const ShadowSegment> segments,
                              coherent(prepared, count));
         if (packet) {
             alignas(64) int valid[16];
-            RTCRay16 rays;
+            RTCRay16 rays{};  // inactive lanes hold zeros, not stack garbage
             for (size_t lane = 0; lane < 16; ++lane) {
                 valid[lane] = lane < count && prepared[lane].traced ? -1 : 0;
                 if (valid[lane] != 0) set_lane(prepared[lane], unsigned(first + lane), rays, lane);
