@@ -120,6 +120,29 @@ double polygon_form_factor(Vec3d p, Vec3d n, const PreparedPolygon& polygon, Sid
     const bool on_plane = std::abs(height) <= kDegenerate * scale + kFloatResolution * magnitude;
     if (sides == Sidedness::kOneSided && height < 0.0 && !on_plane) return 0.0;
 
+    // The usual case: off the polygon's plane, and every vertex strictly in front of the
+    // receiver's tangent plane. Nothing is clipped and no term of Lambert's sum is degenerate,
+    // so it is summed directly, with the arithmetic of the general path below (the same value),
+    // without its clipping and vertex lengths. In the solver's links and the final gather
+    // nearly every pair is of this kind.
+    if (!on_plane) {
+        bool in_front = true;
+        for (int i = 0; i < count && in_front; ++i) in_front = dot(n, v[i] - p) > kDegenerate * scale;
+        if (in_front) {
+            double sum = 0.0;
+            bool regular = true;
+            for (int i = 0; i < count && regular; ++i) {
+                const Vec3d ra = v[i] - p, rb = v[i + 1 == count ? 0 : i + 1] - p;
+                const Vec3d c = cross(ra, rb);
+                const double sine = length(c), d = dot(ra, rb);
+                // lambert_sum's test sine > kDegenerate |ra| |rb|, squared.
+                regular = sine * sine > kDegenerate * kDegenerate * dot(ra, ra) * dot(rb, rb);
+                if (regular) sum += fast_atan2(sine, d) * dot(n, c) / sine;
+            }
+            if (regular) return std::clamp(std::abs(sum) / (2.0 * kPi), 0.0, 1.0);
+        }
+    }
+
     // The approach direction for degenerate terms: the receiver's tangent direction steepest
     // toward the side of the polygon the point is on (the front when on the plane). Zero when the
     // receiver is parallel to the polygon: on the plane that means coplanar, which exchanges
