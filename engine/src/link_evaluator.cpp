@@ -15,7 +15,8 @@ constexpr size_t kClusterSegments = 16;
 LinkEvaluator::LinkEvaluator(const ElementHierarchy& elements, const Visibility* visibility,
                              int samples)
     : elements_(elements), visibility_(visibility), pattern_(triangle_samples(samples)),
-      dense_pattern_(triangle_samples(4 * samples)) {}
+      dense_pattern_(triangle_samples(4 * samples)),
+      dense_parent_(triangle_sample_parents(samples)) {}
 
 size_t LinkEvaluator::evaluate(std::span<const ElementPair> pairs,
                                std::span<std::optional<Link>> out) const {
@@ -106,7 +107,12 @@ FormFactorBounds LinkEvaluator::form_factor_range(uint32_t r, uint32_t s) const 
 // Surface to surface: the analytic point-to-triangle form factor at each of the receiver's
 // sample points, and one shadow segment from each point that sees the sender to the matching
 // point of the same pattern on it. Near elements (gap below their size) take 4 x the points,
-// since the kernel varies fastest there (and is singular along a shared edge).
+// since the kernel varies fastest there (and is singular along a shared edge), but not 4 x the
+// segments: the 4 points of the dense pattern that split from one point of the regular pattern
+// share its segment (PairWork::shared_segments). What needs the points is the kernel; a third
+// surface between two elements this close, which only the segments see, is rare. On the
+// Cornell box of ../shared (--sharp) this traced 29-38% fewer shadow rays at eps 0.05 to 0.03,
+// with the probe errors within +-0.1% (3.01% -> 2.91%, 2.22% -> 2.13%, 1.81% -> 1.88%).
 void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
                                      std::vector<double>& kernels,
                                      std::vector<ShadowSegment>& segments) const {
@@ -129,11 +135,28 @@ void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
     point_to_triangle_form_factors(std::span<const Vec3f>(points, pattern.size()), n, sc[0], sc[1],
                                    sc[2], Sidedness::kOneSided,
                                    std::span<double>(kernels.data() + first, pattern.size()));
+    work.shared_segments = work.pattern == &dense_pattern_ && !dense_parent_.empty();
+    if (!work.shared_segments) {
+        for (size_t i = 0; i < pattern.size(); ++i)
+            if (kernels[first + i] > 0.0)
+                segments.push_back({points[i],
+                                    sender.point(pattern[i].w0, pattern[i].w1, pattern[i].w2),
+                                    elements_.triangle(r), elements_.triangle(s)});
+        return;
+    }
+    // One segment from each regular point one of whose dense children sees the sender, in the
+    // order of the regular pattern.
+    std::array<uint8_t, kOnStack> stack_traced{};
+    std::vector<uint8_t> heap_traced(pattern_.size() > kOnStack ? pattern_.size() : 0, 0);
+    uint8_t* traced = pattern_.size() > kOnStack ? heap_traced.data() : stack_traced.data();
     for (size_t i = 0; i < pattern.size(); ++i)
-        if (kernels[first + i] > 0.0)
-            segments.push_back({points[i],
-                                sender.point(pattern[i].w0, pattern[i].w1, pattern[i].w2),
+        if (kernels[first + i] > 0.0) traced[dense_parent_[i]] = 1;
+    for (size_t j = 0; j < pattern_.size(); ++j)
+        if (traced[j]) {
+            const TriangleSample& w = pattern_[j];
+            segments.push_back({receiver.point(w.w0, w.w1, w.w2), sender.point(w.w0, w.w1, w.w2),
                                 elements_.triangle(r), elements_.triangle(s)});
+        }
 }
 
 // F_rs: the kernel averaged over the receiver's points, each times its point's visibility.
@@ -143,11 +166,26 @@ Link LinkEvaluator::surface_link(uint32_t s, const PairWork& work, std::span<con
     double sum = 0.0, lo = INFINITY, hi = 0.0;
     size_t traced = 0;
     bool all_visible = true;
+    // With shared segments: each regular point's segment index, in the order they were made.
+    constexpr size_t kOnStack = 64;
+    std::array<int32_t, kOnStack> stack_segment{};
+    std::vector<int32_t> heap_segment(pattern_.size() > kOnStack ? pattern_.size() : 0);
+    int32_t* segment_of = pattern_.size() > kOnStack ? heap_segment.data() : stack_segment.data();
+    if (work.shared_segments) {
+        std::fill(segment_of, segment_of + pattern_.size(), -1);
+        for (size_t k = 0; k < pattern.size(); ++k)
+            if (kernels[work.first_kernel + k] > 0.0) segment_of[dense_parent_[k]] = 0;
+        int32_t next = 0;
+        for (size_t j = 0; j < pattern_.size(); ++j)
+            if (segment_of[j] == 0) segment_of[j] = next++;
+    }
     for (size_t k = 0; k < pattern.size(); ++k) {
         const double kernel = kernels[work.first_kernel + k];
         double value = 0.0;
         if (kernel > 0.0) {
-            if (visible[traced++]) value = kernel;
+            const bool seen = work.shared_segments ? visible[size_t(segment_of[dense_parent_[k]])]
+                                                   : visible[traced++];
+            if (seen) value = kernel;
             else all_visible = false;
         }
         sum += pattern[k].weight * value;

@@ -59,6 +59,7 @@ private:
         const std::vector<TriangleSample>* pattern;  // kSurfaces
         uint32_t first_kernel;                       // kSurfaces: into the batch's kernels
         uint32_t first_segment, segment_count;
+        bool shared_segments;  // kSurfaces: dense points share their parents' (surface_segments)
     };
     using SurfacePoint = std::pair<Vec3f, uint32_t>;  // a point and its scene triangle
 
@@ -81,6 +82,9 @@ private:
     const Visibility* visibility_;
     const std::vector<TriangleSample> pattern_;        // sample points of surface links
     const std::vector<TriangleSample> dense_pattern_;  // the same, 4 x denser, for near pairs
+    // Per dense point, its parent in pattern_ (triangle_sample_parents), whose shadow segment
+    // it shares; empty when the patterns are not nested (each dense point then has its own).
+    const std::vector<uint32_t> dense_parent_;
 };
 
 }  // namespace clusterbake

@@ -139,6 +139,20 @@ std::vector<TriangleSample> triangle_samples(int count) {
     return out;
 }
 
+std::vector<uint32_t> triangle_sample_parents(int count) {
+    int rule = 0, levels = 0, dense_rule = 0, dense_levels = 0;
+    if (!decompose(count, rule, levels) || count > kMaxTriangleSampleCount / 4 ||
+        !decompose(4 * count, dense_rule, dense_levels) || dense_rule != rule ||
+        dense_levels != levels + 1)
+        return {};
+    // Depth first: point i of the dense pattern is base point i % r of the sub-triangle i / r,
+    // whose parent sub-triangle is (i / r) / 4.
+    const uint32_t r = uint32_t(rule);
+    std::vector<uint32_t> parents(size_t(4 * count));
+    for (uint32_t i = 0; i < parents.size(); ++i) parents[i] = (i / (4 * r)) * r + i % r;
+    return parents;
+}
+
 TriangleSample uniform_triangle_sample(double u1, double u2) {
     // Osada et al. 2002: w0 = 1 - sqrt(u1), w1 = sqrt(u1) (1 - u2), w2 = sqrt(u1) u2.
     const double s = std::sqrt(u1);

@@ -4,8 +4,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <set>
+#include <utility>
 #include <vector>
 
 namespace clusterbake {
@@ -85,6 +88,43 @@ TEST(FormFactorSampling, FourIsTheCentroidsOfTheMidpointSubTriangles) {
     }
     const std::set<std::array<long, 3>> expected = {{4, 1, 1}, {1, 4, 1}, {1, 1, 4}, {2, 2, 2}};
     EXPECT_EQ(points, expected);
+}
+
+TEST(FormFactorSampling, ParentsAreTheSamePointOneSubdivisionUp) {
+    // count: the parent pattern; levels: its subdivisions (so a point and its parent share a
+    // sub-triangle of that level, whose barycentric coordinates span 1 / 2^levels).
+    const std::pair<int, int> cases[] = {{1, 0}, {4, 1}, {16, 2}, {7, 0}, {28, 1}, {12, 0}, {48, 1}};
+    for (const auto& [count, levels] : cases) {
+        const std::vector<TriangleSample> coarse = triangle_samples(count);
+        const std::vector<TriangleSample> fine = triangle_samples(4 * count);
+        const std::vector<uint32_t> parents = triangle_sample_parents(count);
+        ASSERT_EQ(parents.size(), fine.size()) << count;
+        std::vector<int> children(coarse.size(), 0);
+        std::vector<std::array<double, 3>> mean(coarse.size(), {0, 0, 0});
+        const double span = std::ldexp(1.0, -levels);
+        for (size_t i = 0; i < fine.size(); ++i) {
+            const uint32_t p = parents[i];
+            ASSERT_LT(p, coarse.size()) << count;
+            ++children[p];
+            EXPECT_DOUBLE_EQ(fine[i].weight, coarse[p].weight / 4) << count << " " << i;
+            const double d = std::max({std::fabs(fine[i].w0 - coarse[p].w0),
+                                       std::fabs(fine[i].w1 - coarse[p].w1),
+                                       std::fabs(fine[i].w2 - coarse[p].w2)});
+            EXPECT_LT(d, span) << count << " " << i;
+            mean[p] = {mean[p][0] + fine[i].w0 / 4, mean[p][1] + fine[i].w1 / 4,
+                       mean[p][2] + fine[i].w2 / 4};
+        }
+        for (size_t p = 0; p < coarse.size(); ++p) {
+            EXPECT_EQ(children[p], 4) << count << " " << p;
+            // Centroids (r = 1): the 4 children's centroids average to their parent's.
+            if (count == 1 || count == 4 || count == 16) {
+                EXPECT_NEAR(mean[p][0], coarse[p].w0, 1e-12) << count;
+                EXPECT_NEAR(mean[p][1], coarse[p].w1, 1e-12) << count;
+            }
+        }
+    }
+    // 3's 4x pattern is the 12-point rule, not the 3-point rule subdivided; invalid counts.
+    for (int count : {3, 0, 2, 5, 12 * 4096}) EXPECT_TRUE(triangle_sample_parents(count).empty()) << count;
 }
 
 TEST(FormFactorSampling, CompositePatternsConverge) {

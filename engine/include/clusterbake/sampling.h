@@ -61,6 +61,12 @@ bool is_valid_triangle_sample_count(int count);
 // The pattern of `count` points, in a fixed order. Returns an empty vector for an invalid count.
 std::vector<TriangleSample> triangle_samples(int count);
 
+// For each point of the pattern of 4 * count points, the index of its parent in the pattern of
+// count points: the same point of the base rule on the sub-triangle one subdivision up, which
+// its point's sub-triangle splits from. Empty when the two patterns are not nested like that
+// (an invalid count, or 3, whose 4x pattern is the 12-point rule).
+std::vector<uint32_t> triangle_sample_parents(int count);
+
 // The barycentric weights of the point of a uniform area distribution on a triangle for
 // (u1, u2) uniform in [0,1)^2 (the square-root parameterisation, pbrt's SampleUniformTriangle is
 // equivalent). Returned as {w0, w1, w2, weight = 1}.
