@@ -127,7 +127,8 @@ double polygon_form_factor(Vec3d p, Vec3d n, const PreparedPolygon& polygon, Sid
     // nearly every pair is of this kind.
     if (!on_plane) {
         bool in_front = true;
-        for (int i = 0; i < count && in_front; ++i) in_front = dot(n, v[i] - p) > kDegenerate * scale;
+        for (int i = 0; i < count && in_front; ++i)
+            in_front = dot(n, v[i] - p) > kDegenerate * scale;
         if (in_front) {
             double sum = 0.0;
             bool regular = true;

@@ -93,7 +93,8 @@ TEST(FormFactorSampling, FourIsTheCentroidsOfTheMidpointSubTriangles) {
 TEST(FormFactorSampling, ParentsAreTheSamePointOneSubdivisionUp) {
     // count: the parent pattern; levels: its subdivisions (so a point and its parent share a
     // sub-triangle of that level, whose barycentric coordinates span 1 / 2^levels).
-    const std::pair<int, int> cases[] = {{1, 0}, {4, 1}, {16, 2}, {7, 0}, {28, 1}, {12, 0}, {48, 1}};
+    const std::pair<int, int> cases[] = {{1, 0},  {4, 1},  {16, 2}, {7, 0},
+                                         {28, 1}, {12, 0}, {48, 1}};
     for (const auto& [count, levels] : cases) {
         const std::vector<TriangleSample> coarse = triangle_samples(count);
         const std::vector<TriangleSample> fine = triangle_samples(4 * count);
@@ -124,7 +125,8 @@ TEST(FormFactorSampling, ParentsAreTheSamePointOneSubdivisionUp) {
         }
     }
     // 3's 4x pattern is the 12-point rule, not the 3-point rule subdivided; invalid counts.
-    for (int count : {3, 0, 2, 5, 12 * 4096}) EXPECT_TRUE(triangle_sample_parents(count).empty()) << count;
+    for (int count : {3, 0, 2, 5, 12 * 4096})
+        EXPECT_TRUE(triangle_sample_parents(count).empty()) << count;
 }
 
 TEST(FormFactorSampling, CompositePatternsConverge) {
