@@ -11,6 +11,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "clusterbake/check.h"
 #include "clusterbake/direct_light.h"
@@ -48,6 +49,14 @@ constexpr float kMaxNormalisation = 1.5f;
 constexpr float kSharpRelative = 0.2f;
 constexpr double kSharpAbsolute = 30.0;
 constexpr float kContactReach = 2.0f;
+// A sweep runs the subtrees below this many cluster levels in parallel (up to 2^depth parts,
+// whatever the thread count; SweepLinks says how they read each other's B). Measured on the
+// Cornell box of ../shared (--sharp, eps 0.04, 2 cores): depth 1, the root's two halves, cut
+// the sweeps' time from 0.20 s to 0.09 s (perf samples) with the same 66 sweeps and probe
+// errors. Deeper, the parts read more of each other's B a sweep late, and the refinement
+// takes other paths: the shared-wall leak of stability_test rose from 3.6e-4 (one part) to
+// 4.5e-4, 8.5e-4 and 1.0e-3 of the lit room with 2, 4 and 8 parts (its bound is 1e-3).
+constexpr int kParallelSweepDepth = 1;
 // Refinement stops after a round that split fewer than this fraction of the links. Measured on
 // the Cornell box of ../shared with --sharp: at eps 0.03 round 5 split 661 links of 1.02M and
 // round 6 then 6 more; at eps 0.05 round 6 split 220 of 551k and round 7 one. Each such round
@@ -92,7 +101,7 @@ public:
             }
             if (round > 0 && refined == 0) break;
             if (Status s = prepare_leaves(); !s) return s;
-            sweep_links_.build(elements_, links_);
+            sweep_links_.build(elements_, links_, kParallelSweepDepth);
             normalise();
             if (Status s = solve(); !s) return s;
             if (out_of_time()) break;
@@ -499,7 +508,7 @@ private:
 
     // The intensity (W/sr) leaving sender s toward direction d (unit): sum of B * A * cos / pi
     // over its triangles, each counted only on its front side (paper 3.2).
-    Vec3f intensity(const std::vector<Vec3f>& b, uint32_t s, Vec3f d) const {
+    Vec3f intensity(const Vec3f* b, uint32_t s, Vec3f d) const {
         if (elements_.is_surface(s)) {
             const float c = dot(elements_.normal(s), d);
             return c > 0.0f ? b[s] * (elements_.area(s) * c / float(kPi)) : Vec3f{};
@@ -533,52 +542,75 @@ private:
     // irradiance of unit radiosity everywhere (the coverage that normalise() needs).
     enum class Pass { kSolve, kCoverage };
 
-    // One Gauss-Seidel sweep over the whole hierarchy; returns the largest change of B.
+    // The radiosity a sweep reads senders from: `live`, updated in place as the sweep goes,
+    // for those in the receiver's own part of the sweep (SweepLinks::Entry::live), and
+    // `start`, as the sweep began, for all others. Both are unit_ in a coverage pass, and the
+    // last sweep's B with Jacobi iteration.
+    struct SweepInput {
+        const Vec3f* live;
+        const Vec3f* start;
+        const Vec3f* of(const SweepLinks::Entry& l) const { return l.live() ? live : start; }
+    };
+
+    // One sweep over the whole hierarchy; returns the largest change of B. The parts below the
+    // top kParallelSweepDepth cluster levels run in parallel, Gauss-Seidel within each
+    // (SweepLinks), so the result is the same for any number of threads.
     double sweep(Pass pass) {
-        pending_.clear();
         if (pass == Pass::kSolve) change_.assign(elements_.size(), Vec3f{});
-        sweep_change_ = 0.0;
-        if (pass == Pass::kSolve &&
-            settings_.iteration == RadiositySettings::Iteration::kJacobi) {
-            previous_ = radiosity_;  // every gather of this sweep reads the last sweep's B
-            sweep_node(previous_, pass, 0, Vec3f{}, true);
-            return sweep_change_;
+        SweepInput input{unit_.data(), unit_.data()};
+        if (pass == Pass::kSolve) {
+            previous_ = radiosity_;
+            const bool jacobi = settings_.iteration == RadiositySettings::Iteration::kJacobi;
+            input = {jacobi ? previous_.data() : radiosity_.data(), previous_.data()};
         }
-        sweep_node(pass == Pass::kSolve ? radiosity_ : unit_, pass, 0, Vec3f{}, true);
-        return sweep_change_;
+        std::vector<PendingLight> pending;
+        return sweep_node(input, pass, 0, Vec3f{}, true, pending, 0);
     }
 
-    // Gathers at e, pushes the irradiance down, and pulls B up, updating in place (Gauss-
-    // Seidel). `b` is the radiosity senders are read from (radiosity_ itself, or unit_).
-    // from_above is the irradiance gathered by e's surface ancestors (with isotropic clusters,
-    // also by its clusters); take_pending says whether the cluster light in pending_ is still to
-    // be weighed here (only at the first surface below a cluster: its sub-elements receive it
-    // through from_above).
-    void sweep_node(const std::vector<Vec3f>& b, Pass pass, uint32_t e, Vec3f from_above,
-                    bool take_pending) {
+    // Gathers at e, pushes the irradiance down, and pulls B up, updating B in place; returns
+    // the largest change of a leaf's B below. from_above is the irradiance gathered by e's
+    // surface ancestors (with isotropic clusters, also by its clusters); `pending` holds the
+    // light of the receiving clusters above, and take_pending says whether it is still to be
+    // weighed here (only at the first surface below a cluster: its sub-elements receive it
+    // through from_above). `depth` counts the cluster levels above e.
+    double sweep_node(const SweepInput& in, Pass pass, uint32_t e, Vec3f from_above,
+                      bool take_pending, std::vector<PendingLight>& pending, int depth) {
         if (elements_.is_cluster(e)) {
             // First traversal: each link's sender intensity toward this cluster, once.
-            const size_t mark = pending_.size();
+            const size_t mark = pending.size();
             const Vec3f centre = elements_.centroid(e);
             const bool isotropic =
                 settings_.cluster_transfer == RadiositySettings::ClusterTransfer::kIsotropic;
             Vec3f at_centre = from_above;  // isotropic: one irradiance for all below
             for (const SweepLinks::Entry& l : sweep_links_.senders(e)) {
-                const Vec3f source = elements_.centroid(l.sender);
-                const Vec3f i = intensity(b, l.sender, direction(source, centre)) * l.coefficient;
+                const uint32_t s = l.sender();
+                const Vec3f source = elements_.centroid(s);
+                const Vec3f i = intensity(in.of(l), s, direction(source, centre)) * l.coefficient;
                 if (isotropic) {
                     const Vec3f d = source - centre;
                     const float d2 = dot(d, d);
                     if (d2 > 0.0f) at_centre += i * (0.25f / d2);
                 } else {
-                    pending_.push_back({i, source});
+                    pending.push_back({i, source});
                 }
             }
-            sweep_node(b, pass, elements_.child(e, 0), at_centre, true);
-            sweep_node(b, pass, elements_.child(e, 1), at_centre, true);
-            pending_.resize(mark);
+            const uint32_t c0 = elements_.child(e, 0), c1 = elements_.child(e, 1);
+            double change = 0.0;
+            if (depth < kParallelSweepDepth) {
+                std::vector<PendingLight> second = pending;
+                double change0 = 0.0, change1 = 0.0;
+                const int below = depth + 1;
+                tbb::parallel_invoke(
+                    [&] { change0 = sweep_node(in, pass, c0, at_centre, true, pending, below); },
+                    [&] { change1 = sweep_node(in, pass, c1, at_centre, true, second, below); });
+                change = std::max(change0, change1);
+            } else {
+                change = std::max(sweep_node(in, pass, c0, at_centre, true, pending, depth + 1),
+                                  sweep_node(in, pass, c1, at_centre, true, pending, depth + 1));
+            }
+            pending.resize(mark);
             if (pass == Pass::kSolve) pull(e);
-            return;
+            return change;
         }
         Vec3f h = from_above;
         const Vec3f x = elements_.centroid(e), n = elements_.normal(e);
@@ -586,20 +618,21 @@ private:
         // (the light of a near cluster changes across an input triangle).
         const bool leaf = elements_.child_count(e) == 0;
         if (take_pending && leaf)
-            for (const PendingLight& light : pending_) h += received(light, x, n);
+            for (const PendingLight& light : pending) h += received(light, x, n);
         const Vec3f inherited = h;  // at a leaf: all that its ancestors' links bring
         for (const SweepLinks::Entry& l : sweep_links_.surface_senders(e))
-            h += b[l.sender] * l.coefficient;
+            h += in.of(l)[l.sender()] * l.coefficient;
         for (const SweepLinks::Entry& l : sweep_links_.cluster_senders(e)) {
-            const Vec3f source = elements_.centroid(l.sender);
-            h += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
+            const uint32_t s = l.sender();
+            const Vec3f source = elements_.centroid(s);
+            h += received({intensity(in.start, s, direction(source, x)) * l.coefficient, source},
                           x, n);
         }
         if (leaf) {
             if (pass == Pass::kCoverage) {
                 coverage_[e] = h.x;
                 inherited_coverage_[e] = inherited.x;
-                return;
+                return 0.0;
             }
             const float k_own = normaliser_[e], k_inherited = inherited_normaliser_[e];
             const Vec3f gathered = k_own == k_inherited
@@ -608,16 +641,19 @@ private:
             const Vec3f total = gathered + direct_[e];
             const Vec3f bn = emission(e) + reflectance(e) * total;
             const Vec3f change = bn - radiosity_[e];
-            sweep_change_ = std::max(sweep_change_, double(max_component(max(change, -change))));
             change_[e] = change;
             radiosity_[e] = bn;
             b_lower_[e] = bn;
             b_upper_[e] = bn;
             irradiance_[e] = total;
-            return;
+            return double(max_component(max(change, -change)));
         }
-        for (uint32_t k = 0; k < 4; ++k) sweep_node(b, pass, elements_.child(e, k), h, take_pending);
+        double change = 0.0;
+        for (uint32_t k = 0; k < 4; ++k)
+            change = std::max(change, sweep_node(in, pass, elements_.child(e, k), h, take_pending,
+                                                 pending, depth));
         if (pass == Pass::kSolve) pull(e);
+        return change;
     }
 
     // Energy normalisation (radiosity.h): from one coverage pass (every sender at B = 1), the
@@ -832,15 +868,13 @@ private:
     mutable std::vector<int8_t> near_contact_;
     std::vector<float> row_sum_;            // leaves: coverage after normalisation, <= 1
     std::vector<Vec3f> unit_;               // B = 1 everywhere, during a coverage pass
-    std::vector<Vec3f> previous_;           // Jacobi: the B a sweep reads
+    std::vector<Vec3f> previous_;           // the B as the current sweep began
     double max_reflectance_ = 0.0;          // of any material
     std::vector<Vec3f> change_;             // leaves: the change of B in the last sweep
     std::vector<std::vector<Link>> links_;  // by receiver element
     SweepLinks sweep_links_;                // links_ packed for the sweeps of a round
-    std::vector<PendingLight> pending_;
     float min_area_ = 0.0f;
     float finest_area_ = 0.0f;  // below min_area_ only at sharp changes (sharp_change_levels)
-    double sweep_change_ = 0.0;
     double scale_ = 1.0;  // refinement_scale() of the current round
     int round_ = 0;       // the current refine <-> solve round
     int level_ = 0;       // link levels evaluated in this round (for progress)
