@@ -317,6 +317,7 @@ private:
     size_t refine_pairs(std::vector<ElementPair> pairs) {
         size_t split = 0;
         std::vector<std::optional<Link>> links;
+        std::vector<uint8_t> wanted;
         std::vector<ElementPair> next;
         while (!pairs.empty() && !cancelled_) {
             // How many levels a round takes is not known ahead: each one moves the bar half
@@ -324,18 +325,26 @@ private:
             if (progress_)
                 progress_->report("refine", (round_ + 1 - std::ldexp(1.0, -++level_)) /
                                                 settings_.max_refine_rounds);
-            evaluate(pairs, links);
+            evaluate(pairs, links, wanted);
             next.clear();
+            // The time limit may have run out since the evaluation asked the oracle.
             for (size_t i = 0; i < pairs.size() && !poll_cancelled(); ++i)
-                if (links[i]) split += keep_or_split(pairs[i].receiver, *links[i], next);
+                if (links[i])
+                    split += keep_or_split(pairs[i].receiver, *links[i], wanted[i] && !cut_short_,
+                                           next);
             pairs.swap(next);
         }
         return split;
     }
 
-    void evaluate(const std::vector<ElementPair>& pairs, std::vector<std::optional<Link>>& links) {
+    // Evaluates the pairs' links in parallel batches, and asks the oracle about each there too
+    // (`wanted`, wants_refinement): it reads only what the serial pass that follows does not
+    // change, so that pass only keeps or splits.
+    void evaluate(const std::vector<ElementPair>& pairs, std::vector<std::optional<Link>>& links,
+                  std::vector<uint8_t>& wanted) {
         constexpr size_t kPairsPerBatch = 64;
         links.assign(pairs.size(), std::nullopt);
+        wanted.assign(pairs.size(), 0);
         std::atomic<uint64_t> segments{0};
         std::atomic<bool> cancelled{false};
         tbb::parallel_for(tbb::blocked_range<size_t>(0, pairs.size(), kPairsPerBatch),
@@ -348,6 +357,9 @@ private:
                               segments += evaluator_.evaluate(
                                   std::span(pairs).subspan(range.begin(), range.size()),
                                   std::span(links).subspan(range.begin(), range.size()));
+                              for (size_t i = range.begin(); i < range.end(); ++i)
+                                  if (links[i])
+                                      wanted[i] = wants_refinement(pairs[i].receiver, *links[i]);
                           });
         stats_.shadow_rays += segments;
         if (cancelled) cancelled_ = true;
@@ -417,11 +429,12 @@ private:
         return near_cluster_link || should_refine(r, link);
     }
 
-    // Keeps the link, or splits it if the oracle asks and a side can split, queueing the
-    // children's links in `pairs`.
-    size_t keep_or_split(uint32_t r, const Link& link, std::vector<ElementPair>& pairs) {
+    // Keeps the link, or splits it if the oracle asks (`wanted`: what wants_refinement(r, link)
+    // says) and a side can split, queueing the children's links in `pairs`.
+    size_t keep_or_split(uint32_t r, const Link& link, bool wanted,
+                         std::vector<ElementPair>& pairs) {
         const uint32_t s = link.sender;
-        if (!wants_refinement(r, link) || (!splittable(r) && !splittable(s))) {
+        if (!wanted || (!splittable(r) && !splittable(s))) {
             // A link whose samples all missed may still carry light (its upper bound says how
             // much): it is kept, carrying nothing, so that a later round, with the scene lit
             // and the threshold lower, can refine it. Dropping it would lose that light for good.
@@ -482,7 +495,7 @@ private:
             // keep_or_split may grow links_, so links_[r] is looked up again for every link.
             for (const Link& l : candidates) {
                 if (poll_cancelled()) return split;
-                split += keep_or_split(r, l, pairs);
+                split += keep_or_split(r, l, wants_refinement(r, l), pairs);
             }
         }
         return split + refine_pairs(std::move(pairs));
