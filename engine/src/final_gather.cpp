@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <thread>
 #include <vector>
 
 #include "clusterbake/form_factor.h"
@@ -68,7 +69,8 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
       // Without a sky, DirectLight's escape directions only feed the solver's normalisation.
       direct_(scene, sky, visibility,
               sky && sky->emits() ? std::clamp(settings.sky_samples, 1, 4096) : 1),
-      settings_(settings), spread_(relative_spreads(solution)) {
+      settings_(settings), spread_(relative_spreads(solution)),
+      regather_state_(solution.elements.size()), regathered_(solution.elements.size()) {
     settings_.rays = std::clamp(settings_.rays, 1, 1'000'000);
     settings_.near_rays = std::clamp(settings_.near_rays, 1, 1'000'000);
 }
@@ -93,6 +95,21 @@ bool FinalGather::sees(Vec3f x, uint32_t triangle, uint32_t e) const {
 }
 
 Vec3f FinalGather::regathered_radiosity(uint32_t e) const {
+    // The value depends on e alone (its own seed), so whichever point asks first computes it
+    // and the rest, and the ray count, are the same for any order and thread count. Measured on
+    // the Cornell box with the report's 300 probes: 362 second gathers of 261 elements.
+    std::atomic<uint8_t>& state = regather_state_[e];
+    uint8_t expected = kRegatherNone;
+    if (state.compare_exchange_strong(expected, kRegatherBusy, std::memory_order_acquire)) {
+        regathered_[e] = regather(e);
+        state.store(kRegatherDone, std::memory_order_release);
+        return regathered_[e];
+    }
+    while (state.load(std::memory_order_acquire) != kRegatherDone) std::this_thread::yield();
+    return regathered_[e];
+}
+
+Vec3f FinalGather::regather(uint32_t e) const {
     const ElementHierarchy& elements = solution_.elements;
     // Seeded by the element alone: every point near it sees the same re-gathered B.
     const uint64_t index = mix_bits(0x6e6561725f6761ull ^ e);

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <memory>
 
+#include <tbb/task_arena.h>
+
 #include "clusterbake/form_factor.h"
 #include "clusterbake/path_tracer.h"
 #include "clusterbake/probe_error.h"
@@ -201,6 +203,37 @@ TEST(FinalGather, RegatheringNearSendersMendsTheRoomsEdges) {
                 "re-gathered (reference noise %.4f)\n", b.scored, a.net_rms, b.net_rms, b.noise);
     EXPECT_EQ(a.scored, probes.size());
     EXPECT_LT(b.net_rms, 0.9 * a.net_rms);
+}
+
+TEST(FinalGather, ReGathersEachNearSenderOnce) {
+    // Points along the Cornell box's back edges share their near senders. Each sender's second
+    // gather is computed once and kept: the same points again trace only their own rays, and a
+    // gather on one thread gives the same values and rays as one on all of them.
+    Scene scene = make_cornell_box();
+    const Bounds3f box = scene.bounds();
+    const std::unique_ptr<SolvedScene> s = solve(scene, 0.1);
+    std::vector<Probe> probes;
+    for (int i = 0; i < 24; ++i) {
+        const float x = box.lower.x + (box.upper.x - box.lower.x) * (0.2f + 0.6f * i / 23.0f);
+        probes.push_back({{x, box.lower.y + 1e-4f, box.upper.z - 0.01f}, {0, 1, 0}});
+    }
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const ProbeResults first = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
+    const size_t first_rays = gather.rays();
+    const ProbeResults again = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
+    const size_t again_rays = gather.rays() - first_rays;
+    const FinalGather alone(s->scene, *s->solution, s->visibility.get(), nullptr);
+    ProbeResults serial;
+    tbb::task_arena(1).execute(
+        [&] { serial = evaluate_probes(s->scene, s->tree, *s->solution, probes, &alone); });
+    std::printf("  %zu points: %zu rays, %zu the second time\n", probes.size(), first_rays,
+                again_rays);
+    EXPECT_LT(double(again_rays), 0.8 * double(first_rays));
+    EXPECT_EQ(alone.rays(), first_rays);
+    for (size_t i = 0; i < probes.size(); ++i) {
+        EXPECT_EQ(first.irradiance[i].x, again.irradiance[i].x) << i;
+        EXPECT_EQ(first.irradiance[i].y, serial.irradiance[i].y) << i;
+    }
 }
 
 TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {

@@ -94,8 +94,10 @@ private:
     // The gather at x; near senders re-gathered when regather_near.
     Vec3f gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget,
                  bool regather_near) const;
-    // Leaf e's B with its irradiance gathered at its centroid (FinalGatherSettings::near_radii).
+    // Leaf e's B with its irradiance gathered at its centroid (FinalGatherSettings::near_radii),
+    // computed once per element and kept for the other points near it.
     Vec3f regathered_radiosity(uint32_t e) const;
+    Vec3f regather(uint32_t e) const;
     // Whether x (on `triangle`) sees leaf e's centroid, in front of its tangent plane and
     // unoccluded: a floor leaf that reaches under a block is not re-gathered in the dark
     // beneath it for a point on the block's face (measured: -35% became -59% at such a point).
@@ -108,6 +110,11 @@ private:
     FinalGatherSettings settings_;
     std::vector<float> spread_;  // per element: relative spread of its leaves' B
     mutable std::atomic<size_t> rays_{0};
+    // Per element, its re-gathered B once known: kRegatherNone, kRegatherBusy (one thread is
+    // computing it; the others wait) or kRegatherDone.
+    static constexpr uint8_t kRegatherNone = 0, kRegatherBusy = 1, kRegatherDone = 2;
+    mutable std::vector<std::atomic<uint8_t>> regather_state_;
+    mutable std::vector<Vec3f> regathered_;
 };
 
 }  // namespace clusterbake
