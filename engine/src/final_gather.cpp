@@ -6,6 +6,8 @@
 #include <thread>
 #include <vector>
 
+#include <tbb/parallel_for.h>
+
 #include "clusterbake/form_factor.h"
 #include "clusterbake/sampling.h"
 
@@ -25,16 +27,6 @@ bool behind(const Bounds3f& b, Vec3f x, Vec3f n) {
     const Vec3f far{n.x > 0 ? b.upper.x : b.lower.x, n.y > 0 ? b.upper.y : b.lower.y,
                     n.z > 0 ? b.upper.z : b.lower.z};
     return dot(far - x, n) <= 0.0f;
-}
-
-// Whether surface element e is at least `radii` of its radii (the largest centroid-to-corner
-// distance) from x: a plain distance test, in units of the sender's own size.
-bool at_least_radii_away(const ElementHierarchy& elements, uint32_t e, Vec3f x, double radii) {
-    const std::array<Vec3f, 3>& c = elements.corners(e);
-    const Vec3f centroid = elements.centroid(e);
-    float radius2 = 0.0f;
-    for (const Vec3f& v : c) radius2 = std::max(radius2, dot(v - centroid, v - centroid));
-    return double(dot(centroid - x, centroid - x)) >= radii * radii * double(radius2);
 }
 
 // Per split surface element, how far its leaves' B spread: (max - min) / mean of the largest
@@ -70,9 +62,26 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
       direct_(scene, sky, visibility,
               sky && sky->emits() ? std::clamp(settings.sky_samples, 1, 4096) : 1),
       settings_(settings), spread_(relative_spreads(solution)),
-      regather_state_(solution.elements.size()), regathered_(solution.elements.size()) {
+      regather_state_(solution.elements.size()), regathered_(solution.elements.size()),
+      geometry_(solution.elements.size()) {
+    // Every point's walk asks these of many elements: once per element here.
+    const ElementHierarchy& elements = solution.elements;
+    tbb::parallel_for(size_t(0), elements.size(), [&](size_t i) {
+        const uint32_t e = uint32_t(i);
+        ElementGeometry& g = geometry_[e];
+        g.bounds = elements.bounds(e);
+        g.centroid = elements.centroid(e);
+        if (elements.is_surface(e))
+            for (const Vec3f& v : elements.corners(e))
+                g.radius2 = std::max(g.radius2, dot(v - g.centroid, v - g.centroid));
+    });
     settings_.rays = std::clamp(settings_.rays, 1, 1'000'000);
     settings_.near_rays = std::clamp(settings_.near_rays, 1, 1'000'000);
+}
+
+bool FinalGather::at_least_radii_away(uint32_t e, Vec3f x, double radii) const {
+    const ElementGeometry& g = geometry_[e];
+    return double(dot(g.centroid - x, g.centroid - x)) >= radii * radii * double(g.radius2);
 }
 
 size_t FinalGather::rays() const { return rays_.load(std::memory_order_relaxed); }
@@ -83,7 +92,7 @@ Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index) const 
 
 bool FinalGather::sees(Vec3f x, uint32_t triangle, uint32_t e) const {
     const ElementHierarchy& elements = solution_.elements;
-    const Vec3f y = elements.centroid(e);
+    const Vec3f y = geometry_[e].centroid;
     if (!(dot(y - x, scene_.normal[triangle]) > 0.0f)) return false;  // behind x's tangent plane
     if (!visibility_) return true;
     const ShadowSegment segment{x, y, triangle, elements.triangle(e)};
@@ -113,7 +122,7 @@ Vec3f FinalGather::regather(uint32_t e) const {
     const ElementHierarchy& elements = solution_.elements;
     // Seeded by the element alone: every point near it sees the same re-gathered B.
     const uint64_t index = mix_bits(0x6e6561725f6761ull ^ e);
-    const Vec3f h = gather(elements.centroid(e), elements.triangle(e), index,
+    const Vec3f h = gather(geometry_[e].centroid, elements.triangle(e), index,
                            settings_.near_rays, false);
     const Vec3f rho = scene_.materials[elements.material(e)].reflectance;
     return max(solution_.radiosity[e] + rho * (h - solution_.irradiance[e]), Vec3f{});
@@ -133,7 +142,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         const uint32_t e = stack.back();
         stack.pop_back();
         if (max_component(solution_.radiosity[e]) <= 0.0f) continue;  // nothing lit below
-        if (behind(elements.bounds(e), x, n)) continue;
+        if (behind(geometry_[e].bounds, x, n)) continue;
         const bool surface = elements.is_surface(e);
         // A plane sees nothing of itself (the whole subtree of x's own triangle).
         if (surface && elements.triangle(e) == triangle) continue;
@@ -141,7 +150,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         // A far, evenly lit split surface is one sender (FinalGatherSettings::far_radii).
         const bool as_one = k > 0 && surface && settings_.far_radii > 0.0 &&
                             spread_[e] <= far_spread &&
-                            at_least_radii_away(elements, e, x, settings_.far_radii);
+                            at_least_radii_away(e, x, settings_.far_radii);
         if (k > 0 && !as_one) {
             for (uint32_t i = 0; i < k; ++i) stack.push_back(elements.child(e, i));
             continue;
@@ -151,7 +160,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
             point_to_triangle_form_factor(x, n, c[0], c[1], c[2], Sidedness::kOneSided);
         if (!(f > 0.0)) continue;
         const bool near = regather_near && k == 0 && f >= settings_.near_min_form_factor &&
-                          !at_least_radii_away(elements, e, x, settings_.near_radii) &&
+                          !at_least_radii_away(e, x, settings_.near_radii) &&
                           sees(x, triangle, e);
         const Vec3f h = (near ? regathered_radiosity(e) : solution_.radiosity[e]) * float(f);
         const double w = double(h.x) + h.y + h.z;

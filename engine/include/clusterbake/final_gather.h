@@ -102,6 +102,9 @@ private:
     // unoccluded: a floor leaf that reaches under a block is not re-gathered in the dark
     // beneath it for a point on the block's face (measured: -35% became -59% at such a point).
     bool sees(Vec3f x, uint32_t triangle, uint32_t e) const;
+    // Whether surface element e is at least `radii` of its radii (the largest centroid-to-corner
+    // distance) from x: a plain distance test, in units of the sender's own size.
+    bool at_least_radii_away(uint32_t e, Vec3f x, double radii) const;
 
     const Scene& scene_;
     const RadiositySolution& solution_;
@@ -115,6 +118,12 @@ private:
     static constexpr uint8_t kRegatherNone = 0, kRegatherBusy = 1, kRegatherDone = 2;
     mutable std::vector<std::atomic<uint8_t>> regather_state_;
     mutable std::vector<Vec3f> regathered_;
+    struct ElementGeometry {
+        Bounds3f bounds;
+        Vec3f centroid;
+        float radius2 = 0.0f;  // surfaces: the largest squared centroid-to-corner distance
+    };
+    std::vector<ElementGeometry> geometry_;  // per element
 };
 
 }  // namespace clusterbake
