@@ -71,9 +71,12 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
         ElementGeometry& g = geometry_[e];
         g.bounds = elements.bounds(e);
         g.centroid = elements.centroid(e);
-        if (elements.is_surface(e))
-            for (const Vec3f& v : elements.corners(e))
+        if (elements.is_surface(e)) {
+            const std::array<Vec3f, 3>& c = elements.corners(e);
+            for (const Vec3f& v : c)
                 g.radius2 = std::max(g.radius2, dot(v - g.centroid, v - g.centroid));
+            g.triangle = prepare_triangle(c[0], c[1], c[2]);
+        }
     });
     settings_.rays = std::clamp(settings_.rays, 1, 1'000'000);
     settings_.near_rays = std::clamp(settings_.near_rays, 1, 1'000'000);
@@ -132,6 +135,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
                           bool regather_near) const {
     const ElementHierarchy& elements = solution_.elements;
     const Vec3f n = scene_.normal[triangle];
+    const Vec3d x_double = to_double(x), n_double = normalize(to_double(n));
     const float far_spread = regather_near ? settings_.far_spread : settings_.near_far_spread;
 
     // Unoccluded pass over the element tree, skipping what cannot send light to x.
@@ -155,9 +159,8 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
             for (uint32_t i = 0; i < k; ++i) stack.push_back(elements.child(e, i));
             continue;
         }
-        const std::array<Vec3f, 3>& c = elements.corners(e);
-        const double f =
-            point_to_triangle_form_factor(x, n, c[0], c[1], c[2], Sidedness::kOneSided);
+        const double f = point_to_triangle_form_factor(x_double, n_double, geometry_[e].triangle,
+                                                       Sidedness::kOneSided);
         if (!(f > 0.0)) continue;
         const bool near = regather_near && k == 0 && f >= settings_.near_min_form_factor &&
                           !at_least_radii_away(e, x, settings_.near_radii) &&

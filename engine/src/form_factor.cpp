@@ -193,6 +193,25 @@ double point_to_triangle_form_factor(Vec3f point, Vec3f normal, Vec3f a, Vec3f b
                                 to_double(c), sender);
 }
 
+PreparedTriangle prepare_triangle(Vec3f a, Vec3f b, Vec3f c) {
+    PreparedTriangle t;
+    t.corners = {to_double(a), to_double(b), to_double(c)};
+    const std::array<Vec3d, 3>& v = t.corners;
+    const PreparedPolygon p = prepare_polygon(v.data(), 3, cross(v[1] - v[0], v[2] - v[0]));
+    t.normal = p.pn;
+    t.magnitude = p.magnitude;
+    return t;
+}
+
+double point_to_triangle_form_factor(Vec3d point, Vec3d unit_normal,
+                                     const PreparedTriangle& sender_triangle, Sidedness sender) {
+    const PreparedPolygon polygon{sender_triangle.corners.data(), 3, sender_triangle.normal,
+                                  sender_triangle.magnitude};
+    Vec3d scratch[4];
+    double lengths[4];
+    return polygon_form_factor(point, unit_normal, polygon, sender, scratch, lengths);
+}
+
 double point_to_polygon_form_factor(Vec3f point, Vec3f normal, std::span<const Vec3f> polygon,
                                     Sidedness sender) {
     const int count = int(polygon.size());

@@ -309,7 +309,7 @@ TEST(FormFactorPoint, DegenerateInputsGiveZero) {
                      point_to_triangle_form_factor({0, 0, 0}, {0, 0, 1}, a, c, b));
 }
 
-TEST(FormFactorPoint, BatchedPointsMatchOneByOneBitForBit) {
+TEST(FormFactorPoint, BatchedAndPreparedMatchOneByOneBitForBit) {
     // point_to_triangle_form_factors prepares the sender and the normal once; every value must
     // be the one-by-one value exactly, including the degenerate cases: points on the sender's
     // plane, on its edges and corners, behind it, a non-unit and a zero normal, a zero-area
@@ -327,12 +327,20 @@ TEST(FormFactorPoint, BatchedPointsMatchOneByOneBitForBit) {
             for (Sidedness sides : {Sidedness::kOneSided, Sidedness::kDoubleSided}) {
                 std::vector<double> batched(points.size());
                 point_to_triangle_form_factors(points, n, t[0], t[1], t[2], sides, batched);
+                // And the prepared sender (the final gather's), point by point.
+                const PreparedTriangle prepared = prepare_triangle(t[0], t[1], t[2]);
+                const Vec3d unit_normal = normalize(to_double(n));
                 for (size_t i = 0; i < points.size(); ++i) {
                     const double one = point_to_triangle_form_factor(points[i], n, t[0], t[1],
                                                                      t[2], sides);
                     EXPECT_EQ(std::memcmp(&one, &batched[i], sizeof one), 0)
                         << "point " << i << ": " << one << " one by one, " << batched[i]
                         << " batched";
+                    const double from_prepared = point_to_triangle_form_factor(
+                        to_double(points[i]), unit_normal, prepared, sides);
+                    EXPECT_EQ(std::memcmp(&one, &from_prepared, sizeof one), 0)
+                        << "point " << i << ": " << one << " one by one, " << from_prepared
+                        << " prepared";
                 }
             }
 }

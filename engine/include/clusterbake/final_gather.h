@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "clusterbake/direct_light.h"
+#include "clusterbake/form_factor.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/visibility.h"
 
@@ -122,6 +123,7 @@ private:
         Bounds3f bounds;
         Vec3f centroid;
         float radius2 = 0.0f;  // surfaces: the largest squared centroid-to-corner distance
+        PreparedTriangle triangle;  // surfaces: the sender for form factors
     };
     std::vector<ElementGeometry> geometry_;  // per element
 };

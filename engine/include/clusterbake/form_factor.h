@@ -16,6 +16,7 @@
 // Inputs are float (the scene's precision); everything is computed in double.
 #pragma once
 
+#include <array>
 #include <span>
 
 #include "clusterbake/bounds.h"
@@ -71,6 +72,20 @@ double point_to_triangle_form_factor(Vec3f point, Vec3f normal, Vec3f a, Vec3f b
 // out.size() must equal points.size() (checked).
 void point_to_triangle_form_factors(std::span<const Vec3f> points, Vec3f normal, Vec3f a, Vec3f b,
                                     Vec3f c, Sidedness sender, std::span<double> out);
+
+// A sender triangle with what point_to_triangle_form_factor derives from it computed once, for
+// one point after another at different places (the final gather's senders).
+struct PreparedTriangle {
+    std::array<Vec3d, 3> corners{};
+    Vec3d normal{};          // unit front normal (zero for a zero-area triangle)
+    double magnitude = 0.0;  // the largest |coordinate| of the corners
+};
+PreparedTriangle prepare_triangle(Vec3f a, Vec3f b, Vec3f c);
+
+// point_to_triangle_form_factor(point, normal, a, b, c, sender), bit for bit, for `sender_triangle`
+// = prepare_triangle(a, b, c) and `unit_normal` = normalize(to_double(normal)).
+double point_to_triangle_form_factor(Vec3d point, Vec3d unit_normal,
+                                     const PreparedTriangle& sender_triangle, Sidedness sender);
 
 // The same for a convex planar polygon of 3 or more vertices, counter-clockwise about its front
 // normal (Newell's normal of the vertices). Used for closed forms (a square emitter) and tests.
