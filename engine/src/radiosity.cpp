@@ -608,18 +608,19 @@ private:
                 }
             }
             const uint32_t c0 = elements_.child(e, 0), c1 = elements_.child(e, 1);
+            const int below = depth + 1;
             double change = 0.0;
             if (depth < kParallelSweepDepth) {
                 std::vector<PendingLight> second = pending;
                 double change0 = 0.0, change1 = 0.0;
-                const int below = depth + 1;
                 tbb::parallel_invoke(
                     [&] { change0 = sweep_node(in, pass, c0, at_centre, true, pending, below); },
                     [&] { change1 = sweep_node(in, pass, c1, at_centre, true, second, below); });
                 change = std::max(change0, change1);
             } else {
-                change = std::max(sweep_node(in, pass, c0, at_centre, true, pending, depth + 1),
-                                  sweep_node(in, pass, c1, at_centre, true, pending, depth + 1));
+                // Child 0 first (two calls in one expression would run in either order).
+                change = sweep_node(in, pass, c0, at_centre, true, pending, below);
+                change = std::max(change, sweep_node(in, pass, c1, at_centre, true, pending, below));
             }
             pending.resize(mark);
             if (pass == Pass::kSolve) pull(e);

@@ -5,8 +5,8 @@
 // self-link on the root cluster, refines links where the refinement oracle asks for it
 // (replacing a link by links to the children of its larger side: cluster children, or the 4
 // midpoint sub-triangles of a surface element), and solves by Gauss-Seidel sweeps that gather,
-// push down and pull up in one recursive pass. Refinement and solving alternate until no link
-// is refined.
+// push down and pull up in one recursive pass. Refinement and solving alternate until a round
+// refines no link, or fewer than 0.1% of them.
 //
 // Transport on a link:
 //   - surface <- surface: the analytic point-to-triangle form factor averaged over sample points
@@ -74,7 +74,8 @@
 // Scope: one-sided surfaces only (front = CCW); two_sided.h makes twins of double-sided ones
 // before the solve. Threads: refinement evaluates each level's links in parallel (form factors
 // and shadow rays, link_evaluator.h) and decides them in order; the direct light is TBB-parallel;
-// the Gauss-Seidel sweeps are single-threaded. The result does not depend on the thread count.
+// a sweep runs the root's two halves in parallel, Gauss-Seidel within each, each reading the
+// other's B as the sweep began (sweep_links.h). The result does not depend on the thread count.
 #pragma once
 
 #include <cstdint>
@@ -103,8 +104,9 @@ struct RadiositySettings {
     // by its own (paper 3.2).
     enum class ClusterTransfer { kDirectional, kIsotropic };
     ClusterTransfer cluster_transfer = ClusterTransfer::kDirectional;
-    // kGaussSeidel: each sweep reads the radiosities it has already updated; kJacobi: each sweep
-    // reads those of the previous sweep only (its gather, push and pull see no value of its own).
+    // kGaussSeidel: each sweep reads the radiosities it has already updated (within its half of
+    // the hierarchy, see Threads above); kJacobi: each sweep reads those of the previous sweep
+    // only (its gather, push and pull see no value of its own).
     enum class Iteration { kGaussSeidel, kJacobi };
     Iteration iteration = Iteration::kGaussSeidel;
     // The ambient-term correction after each sweep (radiosity.cpp, ambient_term), with
