@@ -168,7 +168,7 @@ Link LinkEvaluator::surface_link(uint32_t s, const PairWork& work, std::span<con
     bool all_visible = true;
     // With shared segments: each regular point's segment index, in the order they were made.
     constexpr size_t kOnStack = 64;
-    std::array<int32_t, kOnStack> stack_segment{};
+    std::array<int32_t, kOnStack> stack_segment;  // filled below only when used
     std::vector<int32_t> heap_segment(pattern_.size() > kOnStack ? pattern_.size() : 0);
     int32_t* segment_of = pattern_.size() > kOnStack ? heap_segment.data() : stack_segment.data();
     if (work.shared_segments) {
