@@ -303,6 +303,59 @@ TEST(Stability, TJunctionsInTheInput) {
     }
 }
 
+// KNOWN FAILURE, disabled until the solver is fixed (run it with
+// --gtest_also_run_disabled_tests). A black floor under a 1 m emitter (Le = 1) 1 m up, and
+// halfway between a black 2 m slab with a 2 cm slit along z through its middle. Under the slit
+// the floor sees the emitter only through it: from (x0, 0, z0) a strip x in [-2w - x0, 2w - x0]
+// of the emitter (w the half width), and H = integral over it of 1 / r^4 (h = 1). Nearly every
+// link from the floor there to the emitter has all of its samples blocked at first; the light
+// comes from their refinement. Measured, with the floor, emitter and slab split into 1, 1, 1
+// quads as here: +35%; 1, 2, 2: +2.4%; 2, 2, 2: +1.1%; 32, 2, 2: +6.5%; 4, 4, 4: +85%. Light
+// through narrow openings is too bright by an amount that depends on the tessellation.
+// Tolerance 10%.
+TEST(Stability, DISABLED_LightThroughANarrowSlitMatchesTheClosedForm) {
+    Scene scene;
+    scene.objects.resize(1);
+    const uint32_t black = add_material(scene, 0.0f, Vec3f(0.0f));
+    const uint32_t lamp = add_material(scene, 0.0f, Vec3f(1.0f));
+    constexpr float kHalfWidth = 0.01f;
+    const float side = 1.0f - kHalfWidth;
+    add_quad(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, black);             // floor, faces +y
+    add_quad(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, lamp);        // faces -y
+    add_quad(scene, {-1, 0.5f, -1}, {0, 0, 2}, {side, 0, 0}, black);       // slab, faces +y
+    add_quad(scene, {1 - side, 0.5f, -1}, {0, 0, 2}, {side, 0, 0}, black);
+    std::unique_ptr<Solved> solved = solve(scene, RadiositySettings{});
+    ASSERT_TRUE(solved);
+    auto exact = [&](double x0, double z0) {
+        constexpr int kSteps = 64;
+        const double xa = -2 * kHalfWidth - x0, dx = 4 * kHalfWidth / kSteps, dz = 1.0 / kSteps;
+        double sum = 0.0;
+        for (int i = 0; i < kSteps; ++i)
+            for (int j = 0; j < kSteps; ++j) {
+                const double x = xa + (i + 0.5) * dx - x0, z = -0.5 + (j + 0.5) * dz - z0;
+                const double r2 = 1.0 + x * x + z * z;
+                sum += dx * dz / (r2 * r2);
+            }
+        return sum;
+    };
+    const ElementHierarchy& el = solved->solution_ref().elements;
+    double solved_sum = 0.0, exact_sum = 0.0, area = 0.0;
+    for (uint32_t e = 0; e < el.size(); ++e) {
+        if (!el.is_surface(e) || el.child_count(e) != 0 || el.material(e) != black) continue;
+        const Vec3f c = el.centroid(e);
+        if (el.normal(e).y < 0.5f || c.y > 0.01f || std::fabs(c.x) > 0.1f || std::fabs(c.z) > 0.5f)
+            continue;
+        solved_sum += double(el.area(e)) * solved->solution_ref().irradiance[e].x;
+        exact_sum += double(el.area(e)) * exact(c.x, c.z);
+        area += el.area(e);
+    }
+    ASSERT_GT(area, 0.0);
+    const double got = solved_sum / area, want = exact_sum / area;
+    std::printf("  under the slit: H %.5f, closed form %.5f (%+.1f%%)\n", got, want,
+                100.0 * (got - want) / want);
+    EXPECT_NEAR(got, want, 0.1 * want);
+}
+
 TEST(Stability, OneSidedAndDoubleSidedFloors) {
     // A lamp (unit square, Le = 1) 1 m above a 2 x 2 m floor quad. Facing up, the floor is lit.
     // Facing down and one-sided, its front sees nothing: H = 0 exactly. Facing down and
