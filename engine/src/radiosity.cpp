@@ -49,14 +49,16 @@ constexpr float kMaxNormalisation = 1.5f;
 constexpr float kSharpRelative = 0.2f;
 constexpr double kSharpAbsolute = 30.0;
 constexpr float kContactReach = 2.0f;
-// A sweep runs the subtrees below this many cluster levels in parallel (up to 2^depth parts,
-// whatever the thread count; SweepLinks says how they read each other's B). Measured on the
-// Cornell box of ../shared (--sharp, eps 0.04, 2 cores): depth 1, the root's two halves, cut
-// the sweeps' time from 0.20 s to 0.09 s (perf samples) with the same 66 sweeps and probe
-// errors. Deeper, the parts read more of each other's B a sweep late, and the refinement
-// takes other paths: the shared-wall leak of stability_test rose from 3.6e-4 (one part) to
-// 4.5e-4, 8.5e-4 and 1.0e-3 of the lit room with 2, 4 and 8 parts (its bound is 1e-3).
-constexpr int kParallelSweepDepth = 1;
+// A sweep could run the subtrees below this many cluster levels in parallel (up to 2^depth
+// parts, whatever the thread count; SweepLinks says how they read each other's B). It is 0,
+// one part, plain Gauss-Seidel: with depth 1 (the root's two halves) the sweeps of the Cornell
+// box of ../shared took 0.09 s instead of 0.20 s (--sharp, eps 0.04, 2 cores, perf samples) in
+// the same 66 sweeps, but the closed sphere furnace at rho 0.9999 (the report's stability
+// section) needed 138 sweeps instead of at most 100, the ambient term's estimate of the light
+// still under way being off when half of the hierarchy reads the other a sweep late. Deeper
+// partitions also let the shared-wall leak test rise (4, 8 parts: 8.5e-4, 1.0e-3 of the lit
+// room; bound 1e-3).
+constexpr int kParallelSweepDepth = 0;
 // Refinement stops after a round that split fewer than this fraction of the links. Measured on
 // the Cornell box of ../shared with --sharp: at eps 0.03 round 5 split 661 links of 1.02M and
 // round 6 then 6 more; at eps 0.05 round 6 split 220 of 551k and round 7 one. Each such round
@@ -639,7 +641,7 @@ private:
         for (const SweepLinks::Entry& l : sweep_links_.cluster_senders(e)) {
             const uint32_t s = l.sender();
             const Vec3f source = elements_.centroid(s);
-            h += received({intensity(in.start, s, direction(source, x)) * l.coefficient, source},
+            h += received({intensity(in.of(l), s, direction(source, x)) * l.coefficient, source},
                           x, n);
         }
         if (leaf) {

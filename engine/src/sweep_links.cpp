@@ -64,19 +64,21 @@ void SweepLinks::build(const ElementHierarchy& elements,
                               const uint32_t e = order[i];
                               Range& r = ranges_[e];
                               uint32_t next = r.first;
-                              // Only surface senders are read live: a cluster's B sums
-                              // its triangles', which may lie in any part.
+                              // A sender in the receiver's part has all of its subtree
+                              // there (a part is a subtree), a cluster's triangles too.
+                              auto entry = [&](const Link& l) {
+                                  const bool live =
+                                      part[e] != kNoPart && part[e] == part[l.sender];
+                                  return Entry{l.sender | (live ? Entry::kLive : 0u),
+                                               l.coefficient};
+                              };
                               for (const Link& l : links[e])
-                                  if (carries(l) && elements.is_surface(l.sender)) {
-                                      const bool live =
-                                          part[e] != kNoPart && part[e] == part[l.sender];
-                                      entries_[next++] = {
-                                          l.sender | (live ? Entry::kLive : 0u), l.coefficient};
-                                  }
+                                  if (carries(l) && elements.is_surface(l.sender))
+                                      entries_[next++] = entry(l);
                               r.clusters = next;
                               for (const Link& l : links[e])
                                   if (carries(l) && elements.is_cluster(l.sender))
-                                      entries_[next++] = {l.sender, l.coefficient};
+                                      entries_[next++] = entry(l);
                           }
                       });
 }

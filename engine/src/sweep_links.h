@@ -7,10 +7,11 @@
 // sweep does not ask for every link which kind its sender is. Links that carry nothing
 // (coefficient 0: kept only for later refinement) are left out.
 //
-// The sweep runs the subtrees below the top parallel_depth cluster levels in parallel (the
-// parts). Within its part a receiver reads B as the sweep updates it (Gauss-Seidel); from
-// anywhere else, as the sweep began, so that the result does not depend on which part runs
-// first or on how many threads there are. Each entry says which of the two it reads.
+// A sweep may run the subtrees below the top parallel_depth cluster levels in parallel (the
+// parts; the solver uses one part for now, radiosity.cpp says why). Within its part a receiver
+// reads B as the sweep updates it (Gauss-Seidel); from anywhere else, as the sweep began, so
+// that the result does not depend on which part runs first or on how many threads there are.
+// Each entry says which of the two it reads.
 #pragma once
 
 #include <cstdint>

@@ -311,7 +311,8 @@ TEST(Stability, TJunctionsInTheInput) {
 // link from the floor there to the emitter has all of its samples blocked at first; the light
 // comes from their refinement. Measured, with the floor, emitter and slab split into 1, 1, 1
 // quads as here: +35%; 1, 2, 2: +2.4%; 2, 2, 2: +1.1%; 32, 2, 2: +6.5%; 4, 4, 4: +85%. Light
-// through narrow openings is too bright by an amount that depends on the tessellation.
+// through narrow openings is too bright by an amount that depends on the tessellation. The
+// values are the same at 05ff5a1, before the speed-ups of the session that wrote this test.
 // Tolerance 10%.
 TEST(Stability, DISABLED_LightThroughANarrowSlitMatchesTheClosedForm) {
     Scene scene;

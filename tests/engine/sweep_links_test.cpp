@@ -112,17 +112,16 @@ TEST(SweepLinks, ASenderIsReadLiveOnlyFromTheReceiversOwnPart) {
     for (uint32_t r = 0; r < n; ++r)
         for (const SweepLinks::Entry& l : packed.senders(r)) {
             const uint32_t s = l.sender();
-            const bool expected = part[r] >= 0 && part[r] == part[s] && elements.is_surface(s);
+            const bool expected = part[r] >= 0 && part[r] == part[s];
             EXPECT_EQ(l.live(), expected) << r << " <- " << s;
             (l.live() ? live : start) += 1;
         }
     EXPECT_GT(live, 0u);
     EXPECT_GT(start, 0u);
-    // One part (depth 0): every surface sender is read live.
+    // One part (depth 0): every sender is read live, as plain Gauss-Seidel does.
     packed.build(elements, links, 0);
     for (uint32_t r = 0; r < n; ++r)
-        for (const SweepLinks::Entry& l : packed.senders(r))
-            EXPECT_EQ(l.live(), elements.is_surface(l.sender())) << r;
+        for (const SweepLinks::Entry& l : packed.senders(r)) EXPECT_TRUE(l.live()) << r;
 }
 
 }  // namespace

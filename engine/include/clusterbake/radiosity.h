@@ -74,8 +74,8 @@
 // Scope: one-sided surfaces only (front = CCW); two_sided.h makes twins of double-sided ones
 // before the solve. Threads: refinement evaluates each level's links in parallel (form factors
 // and shadow rays, link_evaluator.h) and decides them in order; the direct light is TBB-parallel;
-// a sweep runs the root's two halves in parallel, Gauss-Seidel within each, each reading the
-// other's B as the sweep began (sweep_links.h). The result does not depend on the thread count.
+// the sweeps are single-threaded (radiosity.cpp, kParallelSweepDepth, says why). The result
+// does not depend on the thread count.
 #pragma once
 
 #include <cstdint>
@@ -104,9 +104,8 @@ struct RadiositySettings {
     // by its own (paper 3.2).
     enum class ClusterTransfer { kDirectional, kIsotropic };
     ClusterTransfer cluster_transfer = ClusterTransfer::kDirectional;
-    // kGaussSeidel: each sweep reads the radiosities it has already updated (within its half of
-    // the hierarchy, see Threads above); kJacobi: each sweep reads those of the previous sweep
-    // only (its gather, push and pull see no value of its own).
+    // kGaussSeidel: each sweep reads the radiosities it has already updated; kJacobi: each sweep
+    // reads those of the previous sweep only (its gather, push and pull see no value of its own).
     enum class Iteration { kGaussSeidel, kJacobi };
     Iteration iteration = Iteration::kGaussSeidel;
     // The ambient-term correction after each sweep (radiosity.cpp, ambient_term), with
