@@ -11,7 +11,6 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_invoke.h>
 
 #include "clusterbake/check.h"
 #include "clusterbake/direct_light.h"
@@ -49,16 +48,6 @@ constexpr float kMaxNormalisation = 1.5f;
 constexpr float kSharpRelative = 0.2f;
 constexpr double kSharpAbsolute = 30.0;
 constexpr float kContactReach = 2.0f;
-// A sweep could run the subtrees below this many cluster levels in parallel (up to 2^depth
-// parts, whatever the thread count; SweepLinks says how they read each other's B). It is 0,
-// one part, plain Gauss-Seidel: with depth 1 (the root's two halves) the sweeps of the Cornell
-// box of ../shared took 0.09 s instead of 0.20 s (--sharp, eps 0.04, 2 cores, perf samples) in
-// the same 66 sweeps, but the closed sphere furnace at rho 0.9999 (the report's stability
-// section) needed 138 sweeps instead of at most 100, the ambient term's estimate of the light
-// still under way being off when half of the hierarchy reads the other a sweep late. Deeper
-// partitions also let the shared-wall leak test rise (4, 8 parts: 8.5e-4, 1.0e-3 of the lit
-// room; bound 1e-3).
-constexpr int kParallelSweepDepth = 0;
 // Refinement stops after a round that split fewer than this fraction of the links. Measured on
 // the Cornell box of ../shared with --sharp: at eps 0.03 round 5 split 661 links of 1.02M and
 // round 6 then 6 more; at eps 0.05 round 6 split 220 of 551k and round 7 one. Each such round
@@ -103,7 +92,7 @@ public:
             }
             if (round > 0 && refined == 0) break;
             if (Status s = prepare_leaves(); !s) return s;
-            sweep_links_.build(elements_, links_, kParallelSweepDepth);
+            sweep_links_.build(elements_, links_);
             normalise();
             if (Status s = solve(); !s) return s;
             if (out_of_time()) break;
@@ -557,39 +546,35 @@ private:
     // irradiance of unit radiosity everywhere (the coverage that normalise() needs).
     enum class Pass { kSolve, kCoverage };
 
-    // The radiosity a sweep reads senders from: `live`, updated in place as the sweep goes,
-    // for those in the receiver's own part of the sweep (SweepLinks::Entry::live), and
-    // `start`, as the sweep began, for all others. Both are unit_ in a coverage pass, and the
-    // last sweep's B with Jacobi iteration.
-    struct SweepInput {
-        const Vec3f* live;
-        const Vec3f* start;
-        const Vec3f* of(const SweepLinks::Entry& l) const { return l.live() ? live : start; }
-    };
-
-    // One sweep over the whole hierarchy; returns the largest change of B. The parts below the
-    // top kParallelSweepDepth cluster levels run in parallel, Gauss-Seidel within each
-    // (SweepLinks), so the result is the same for any number of threads.
+    // One sweep over the whole hierarchy, on one thread; returns the largest change of B.
+    // (Running the root's two halves in parallel, each reading the other's B as the sweep
+    // began, halved the sweeps' time on the Cornell box of ../shared, but the closed sphere
+    // furnace at rho 0.9999 then needed 138 sweeps instead of 15: the ambient term's estimate
+    // of the light still under way is off when half of the hierarchy reads the other a sweep
+    // late.)
     double sweep(Pass pass) {
         if (pass == Pass::kSolve) change_.assign(elements_.size(), Vec3f{});
-        SweepInput input{unit_.data(), unit_.data()};
+        const Vec3f* b = unit_.data();
         if (pass == Pass::kSolve) {
-            previous_ = radiosity_;
-            const bool jacobi = settings_.iteration == RadiositySettings::Iteration::kJacobi;
-            input = {jacobi ? previous_.data() : radiosity_.data(), previous_.data()};
+            b = radiosity_.data();
+            if (settings_.iteration == RadiositySettings::Iteration::kJacobi) {
+                previous_ = radiosity_;  // every gather of this sweep reads the last sweep's B
+                b = previous_.data();
+            }
         }
         std::vector<PendingLight> pending;
-        return sweep_node(input, pass, 0, Vec3f{}, true, pending, 0);
+        return sweep_node(b, pass, 0, Vec3f{}, true, pending);
     }
 
     // Gathers at e, pushes the irradiance down, and pulls B up, updating B in place; returns
-    // the largest change of a leaf's B below. from_above is the irradiance gathered by e's
-    // surface ancestors (with isotropic clusters, also by its clusters); `pending` holds the
-    // light of the receiving clusters above, and take_pending says whether it is still to be
-    // weighed here (only at the first surface below a cluster: its sub-elements receive it
-    // through from_above). `depth` counts the cluster levels above e.
-    double sweep_node(const SweepInput& in, Pass pass, uint32_t e, Vec3f from_above,
-                      bool take_pending, std::vector<PendingLight>& pending, int depth) {
+    // the largest change of a leaf's B below. `b` is the radiosity senders are read from
+    // (radiosity_ itself, the last sweep's with Jacobi iteration, or unit_). from_above is the
+    // irradiance gathered by e's surface ancestors (with isotropic clusters, also by its
+    // clusters); `pending` holds the light of the receiving clusters above, and take_pending
+    // says whether it is still to be weighed here (only at the first surface below a cluster:
+    // its sub-elements receive it through from_above).
+    double sweep_node(const Vec3f* b, Pass pass, uint32_t e, Vec3f from_above, bool take_pending,
+                      std::vector<PendingLight>& pending) {
         if (elements_.is_cluster(e)) {
             // First traversal: each link's sender intensity toward this cluster, once.
             const size_t mark = pending.size();
@@ -598,9 +583,8 @@ private:
                 settings_.cluster_transfer == RadiositySettings::ClusterTransfer::kIsotropic;
             Vec3f at_centre = from_above;  // isotropic: one irradiance for all below
             for (const SweepLinks::Entry& l : sweep_links_.senders(e)) {
-                const uint32_t s = l.sender();
-                const Vec3f source = elements_.centroid(s);
-                const Vec3f i = intensity(in.of(l), s, direction(source, centre)) * l.coefficient;
+                const Vec3f source = elements_.centroid(l.sender);
+                const Vec3f i = intensity(b, l.sender, direction(source, centre)) * l.coefficient;
                 if (isotropic) {
                     const Vec3f d = source - centre;
                     const float d2 = dot(d, d);
@@ -609,21 +593,10 @@ private:
                     pending.push_back({i, source});
                 }
             }
-            const uint32_t c0 = elements_.child(e, 0), c1 = elements_.child(e, 1);
-            const int below = depth + 1;
-            double change = 0.0;
-            if (depth < kParallelSweepDepth) {
-                std::vector<PendingLight> second = pending;
-                double change0 = 0.0, change1 = 0.0;
-                tbb::parallel_invoke(
-                    [&] { change0 = sweep_node(in, pass, c0, at_centre, true, pending, below); },
-                    [&] { change1 = sweep_node(in, pass, c1, at_centre, true, second, below); });
-                change = std::max(change0, change1);
-            } else {
-                // Child 0 first (two calls in one expression would run in either order).
-                change = sweep_node(in, pass, c0, at_centre, true, pending, below);
-                change = std::max(change, sweep_node(in, pass, c1, at_centre, true, pending, below));
-            }
+            // Child 0 first (two calls in one expression could run in either order).
+            double change = sweep_node(b, pass, elements_.child(e, 0), at_centre, true, pending);
+            change = std::max(change,
+                              sweep_node(b, pass, elements_.child(e, 1), at_centre, true, pending));
             pending.resize(mark);
             if (pass == Pass::kSolve) pull(e);
             return change;
@@ -637,11 +610,10 @@ private:
             for (const PendingLight& light : pending) h += received(light, x, n);
         const Vec3f inherited = h;  // at a leaf: all that its ancestors' links bring
         for (const SweepLinks::Entry& l : sweep_links_.surface_senders(e))
-            h += in.of(l)[l.sender()] * l.coefficient;
+            h += b[l.sender] * l.coefficient;
         for (const SweepLinks::Entry& l : sweep_links_.cluster_senders(e)) {
-            const uint32_t s = l.sender();
-            const Vec3f source = elements_.centroid(s);
-            h += received({intensity(in.of(l), s, direction(source, x)) * l.coefficient, source},
+            const Vec3f source = elements_.centroid(l.sender);
+            h += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
                           x, n);
         }
         if (leaf) {
@@ -666,8 +638,8 @@ private:
         }
         double change = 0.0;
         for (uint32_t k = 0; k < 4; ++k)
-            change = std::max(change, sweep_node(in, pass, elements_.child(e, k), h, take_pending,
-                                                 pending, depth));
+            change = std::max(change,
+                              sweep_node(b, pass, elements_.child(e, k), h, take_pending, pending));
         if (pass == Pass::kSolve) pull(e);
         return change;
     }
@@ -884,7 +856,7 @@ private:
     mutable std::vector<int8_t> near_contact_;
     std::vector<float> row_sum_;            // leaves: coverage after normalisation, <= 1
     std::vector<Vec3f> unit_;               // B = 1 everywhere, during a coverage pass
-    std::vector<Vec3f> previous_;           // the B as the current sweep began
+    std::vector<Vec3f> previous_;           // Jacobi: the B a sweep reads
     double max_reflectance_ = 0.0;          // of any material
     std::vector<Vec3f> change_;             // leaves: the change of B in the last sweep
     std::vector<std::vector<Link>> links_;  // by receiver element

@@ -10,32 +10,21 @@
 namespace clusterbake {
 
 void SweepLinks::build(const ElementHierarchy& elements,
-                       const std::vector<std::vector<Link>>& links, int parallel_depth) {
+                       const std::vector<std::vector<Link>>& links) {
     const size_t n = elements.size();
     ranges_.assign(n, Range{});
     entries_.clear();
     if (n == 0) return;
-    // The receivers in the sweep's order (serial, but only one step per element), and the
-    // part each belongs to: the root of its part, or kNoPart for the clusters above the parts.
-    constexpr uint32_t kNoPart = 0xffffffffu;
+    // The receivers in the sweep's order (serial, but only one step per element).
     std::vector<uint32_t> order;
     order.reserve(n);
-    std::vector<uint32_t> part(n, kNoPart);
-    struct Visit {
-        uint32_t element;
-        int depth;
-        uint32_t part;
-    };
-    std::vector<Visit> stack{{0, 0, kNoPart}};
+    std::vector<uint32_t> stack{0};
     while (!stack.empty()) {
-        const Visit v = stack.back();
+        const uint32_t e = stack.back();
         stack.pop_back();
-        order.push_back(v.element);
-        const bool above = elements.is_cluster(v.element) && v.depth < parallel_depth;
-        part[v.element] = above ? kNoPart : v.part == kNoPart ? v.element : v.part;
+        order.push_back(e);
         // Pushed in reverse, so that child 0 is visited first, as the sweep does.
-        for (uint32_t k = elements.child_count(v.element); k-- > 0;)
-            stack.push_back({elements.child(v.element, k), v.depth + 1, part[v.element]});
+        for (uint32_t k = elements.child_count(e); k-- > 0;) stack.push_back(elements.child(e, k));
     }
     // Then, in parallel, each receiver's count of links that carry light, their offsets, and
     // the entries themselves.
@@ -55,8 +44,7 @@ void SweepLinks::build(const ElementHierarchy& elements,
         total += counts[i];
         ranges_[order[i]].end = uint32_t(total);
     }
-    CB_CHECK_LE(total, uint64_t(UINT32_MAX));          // the ranges are 32-bit offsets
-    CB_CHECK_LT(uint64_t(n), uint64_t(Entry::kLive));  // the top bit of a sender is the flag
+    CB_CHECK_LE(total, uint64_t(UINT32_MAX));  // the ranges are 32-bit offsets
     entries_.resize(total);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, order.size(), 512),
                       [&](const tbb::blocked_range<size_t>& range) {
@@ -64,21 +52,13 @@ void SweepLinks::build(const ElementHierarchy& elements,
                               const uint32_t e = order[i];
                               Range& r = ranges_[e];
                               uint32_t next = r.first;
-                              // A sender in the receiver's part has all of its subtree
-                              // there (a part is a subtree), a cluster's triangles too.
-                              auto entry = [&](const Link& l) {
-                                  const bool live =
-                                      part[e] != kNoPart && part[e] == part[l.sender];
-                                  return Entry{l.sender | (live ? Entry::kLive : 0u),
-                                               l.coefficient};
-                              };
                               for (const Link& l : links[e])
                                   if (carries(l) && elements.is_surface(l.sender))
-                                      entries_[next++] = entry(l);
+                                      entries_[next++] = {l.sender, l.coefficient};
                               r.clusters = next;
                               for (const Link& l : links[e])
                                   if (carries(l) && elements.is_cluster(l.sender))
-                                      entries_[next++] = entry(l);
+                                      entries_[next++] = {l.sender, l.coefficient};
                           }
                       });
 }

@@ -6,12 +6,6 @@
 // streams them. Each receiver's surface senders come first, then its cluster senders, so the
 // sweep does not ask for every link which kind its sender is. Links that carry nothing
 // (coefficient 0: kept only for later refinement) are left out.
-//
-// A sweep may run the subtrees below the top parallel_depth cluster levels in parallel (the
-// parts; the solver uses one part for now, radiosity.cpp says why). Within its part a receiver
-// reads B as the sweep updates it (Gauss-Seidel); from anywhere else, as the sweep began, so
-// that the result does not depend on which part runs first or on how many threads there are.
-// Each entry says which of the two it reads.
 #pragma once
 
 #include <cstdint>
@@ -26,20 +20,13 @@ namespace clusterbake {
 class SweepLinks {
 public:
     struct Entry {
-        uint32_t sender_and_live;  // the sender; the top bit: it is in the receiver's part
+        uint32_t sender;
         float coefficient;
-
-        static constexpr uint32_t kLive = 0x80000000u;
-        uint32_t sender() const { return sender_and_live & ~kLive; }
-        bool live() const { return (sender_and_live & kLive) != 0; }
     };
 
     // Packs `links` (indexed by receiver element) in the sweep's order: depth first from the
-    // root element 0, a cluster's 2 children and a split surface's 4 in order. The parts are
-    // the subtrees of the nodes just below the clusters of depth < parallel_depth (the root
-    // has depth 0); parallel_depth 0 makes the whole hierarchy one part.
-    void build(const ElementHierarchy& elements, const std::vector<std::vector<Link>>& links,
-               int parallel_depth);
+    // root element 0, a cluster's 2 children and a split surface's 4 in order.
+    void build(const ElementHierarchy& elements, const std::vector<std::vector<Link>>& links);
 
     std::span<const Entry> senders(uint32_t receiver) const {
         const Range& r = ranges_[receiver];

@@ -184,7 +184,7 @@ TEST(Stability, LightDoesNotLeakThroughASharedWallOrOutOfAClosedObject) {
     EXPECT_GT(left, 1.0) << "the lit room must be lit";
     // Every path from a lamp to the right room is blocked, but a cluster's visibility is one
     // estimate for all of its surfaces, so a receiving cluster that holds lit and dark walls
-    // passes a little light to the dark ones: measured 1.2e-4 to 4.5e-4 of the lit room's level (cluster
+    // passes a little light to the dark ones: measured 1.2e-4 to 2.9e-4 of the lit room's level (cluster
     // visibility skips sample pairs that face away: those carried light through back-to-back
     // walls). Tolerance: 1e-3 of the lit room's mean, far below sight.
     std::printf("  dark room / lit room: %.2e\n", right / left);

@@ -46,7 +46,7 @@ TEST(SweepLinks, PacksTheLinksThatCarryLightSurfacesFirstInSweepOrder) {
         }
 
     SweepLinks packed;
-    packed.build(elements, links, 0);
+    packed.build(elements, links);
 
     size_t carried = 0;
     size_t next_offset = 0;
@@ -71,57 +71,14 @@ TEST(SweepLinks, PacksTheLinksThatCarryLightSurfacesFirstInSweepOrder) {
         next_offset += all.size();
         std::multimap<uint32_t, float> got_surfaces, got_clusters;
         for (const SweepLinks::Entry& l : surfaces)
-            got_surfaces.insert({l.sender(), l.coefficient});
+            got_surfaces.insert({l.sender, l.coefficient});
         for (const SweepLinks::Entry& l : clusters)
-            got_clusters.insert({l.sender(), l.coefficient});
+            got_clusters.insert({l.sender, l.coefficient});
         EXPECT_EQ(got_surfaces, expected_surfaces) << r;
         EXPECT_EQ(got_clusters, expected_clusters) << r;
     }
     EXPECT_EQ(packed.size(), carried);
     EXPECT_GT(carried, 0u);
-}
-
-TEST(SweepLinks, ASenderIsReadLiveOnlyFromTheReceiversOwnPart) {
-    const Scene scene = make_cornell_box();
-    Expected<ClusterTree> tree = build_cluster_tree(scene);
-    ASSERT_TRUE(tree) << tree.status().to_string();
-    ElementHierarchy elements(scene, *tree);
-    for (uint32_t t = 0; t < scene.triangle_count(); t += 2)
-        elements.subdivide(elements.element_of_triangle(t));
-    const uint32_t n = uint32_t(elements.size());
-    ASSERT_TRUE(elements.is_cluster(0));
-    // With parallel depth 1 the parts are the subtrees of the root's two children.
-    std::vector<int> part(n, -1);
-    for (int side = 0; side < 2; ++side) {
-        std::vector<uint32_t> stack{elements.child(0, uint32_t(side))};
-        while (!stack.empty()) {
-            const uint32_t e = stack.back();
-            stack.pop_back();
-            part[e] = side;
-            for (uint32_t k = 0; k < elements.child_count(e); ++k)
-                stack.push_back(elements.child(e, k));
-        }
-    }
-    std::vector<std::vector<Link>> links(n);
-    for (uint32_t r = 0; r < n; ++r)
-        for (uint32_t k = 0; k < 5; ++k)
-            links[r].push_back({(r * 13 + k * 101 + 7) % n, 1.0f, 0.0f, 1.0f});
-    SweepLinks packed;
-    packed.build(elements, links, 1);
-    size_t live = 0, start = 0;
-    for (uint32_t r = 0; r < n; ++r)
-        for (const SweepLinks::Entry& l : packed.senders(r)) {
-            const uint32_t s = l.sender();
-            const bool expected = part[r] >= 0 && part[r] == part[s];
-            EXPECT_EQ(l.live(), expected) << r << " <- " << s;
-            (l.live() ? live : start) += 1;
-        }
-    EXPECT_GT(live, 0u);
-    EXPECT_GT(start, 0u);
-    // One part (depth 0): every sender is read live, as plain Gauss-Seidel does.
-    packed.build(elements, links, 0);
-    for (uint32_t r = 0; r < n; ++r)
-        for (const SweepLinks::Entry& l : packed.senders(r)) EXPECT_TRUE(l.live()) << r;
 }
 
 }  // namespace

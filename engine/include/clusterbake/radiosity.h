@@ -74,7 +74,7 @@
 // Scope: one-sided surfaces only (front = CCW); two_sided.h makes twins of double-sided ones
 // before the solve. Threads: refinement evaluates each level's links in parallel (form factors
 // and shadow rays, link_evaluator.h) and decides them in order; the direct light is TBB-parallel;
-// the sweeps are single-threaded (radiosity.cpp, kParallelSweepDepth, says why). The result
+// the sweeps are single-threaded (radiosity.cpp, sweep(), says why). The result
 // does not depend on the thread count.
 #pragma once
 
