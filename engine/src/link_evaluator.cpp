@@ -10,13 +10,39 @@ namespace {
 // Segments between the surfaces of a cluster link (paper 3.2: a handful of rays estimates the
 // transmittance between two clusters).
 constexpr size_t kClusterSegments = 16;
+
+std::vector<std::array<double, 2>> square_coordinates(const std::vector<TriangleSample>& pattern) {
+    std::vector<std::array<double, 2>> out;
+    out.reserve(pattern.size());
+    for (const TriangleSample& w : pattern) out.push_back(uniform_triangle_coordinates(w));
+    return out;
+}
+
+// 2 x 32 hashed bits of (a, b) as a point of [0, 1)^2: the same for the same pair on any
+// thread, unrelated between pairs.
+std::array<double, 2> pair_shift(uint32_t a, uint32_t b) {
+    const uint64_t bits = mix_bits((uint64_t(a) << 32) | b);
+    constexpr double kUnit = 1.0 / 4294967296.0;
+    return {double(bits >> 32) * kUnit, double(bits & 0xffffffffu) * kUnit};
+}
+
+// The point of t at `square` moved by `shift` in the unit square of uniform_triangle_sample,
+// modulo 1 (a Cranley-Patterson rotation): for a random shift, uniformly distributed on t.
+Vec3f shifted_point(const Triangle& t, std::array<double, 2> square, std::array<double, 2> shift) {
+    double u1 = square[0] + shift[0], u2 = square[1] + shift[1];
+    u1 -= std::floor(u1);
+    u2 -= std::floor(u2);
+    const TriangleSample w = uniform_triangle_sample(u1, u2);
+    return t.point(w.w0, w.w1, w.w2);
+}
 }  // namespace
 
 LinkEvaluator::LinkEvaluator(const ElementHierarchy& elements, const Visibility* visibility,
                              int samples)
     : elements_(elements), visibility_(visibility), pattern_(triangle_samples(samples)),
       dense_pattern_(triangle_samples(4 * samples)),
-      dense_parent_(triangle_sample_parents(samples)) {}
+      dense_parent_(triangle_sample_parents(samples)),
+      pattern_square_(square_coordinates(pattern_)) {}
 
 size_t LinkEvaluator::evaluate(std::span<const ElementPair> pairs,
                                std::span<std::optional<Link>> out) const {
@@ -198,25 +224,33 @@ Link LinkEvaluator::surface_link(uint32_t s, const PairWork& work, std::span<con
 }
 
 // Points on the surfaces of element e for cluster visibility: a surface's pattern points, or
-// the centroids of up to `count` of a cluster's triangles, evenly spread over its range.
-void LinkEvaluator::surface_points(uint32_t e, size_t count, std::vector<SurfacePoint>& out) const {
+// points on up to `count` of a cluster's triangles, evenly spread over its range. Each is moved
+// by `shift` (shifted_point; a cluster's k-th point also by k steps of the R2 sequence, Roberts
+// 2018, so that points on one triangle differ), so that the segments of neighbouring links do
+// not all line up with the same regular geometry as fixed points (triangle centroids) do. On the
+// Cornell box of ../shared (--sharp, the report's 300 probes) the RMS error fell from 2.91% to
+// 2.62% at eps 0.05, 2.13% to 2.00% at 0.04 and 1.88% to 1.81% at 0.03 (with the bounds of
+// cluster_link), for 5-10% more links.
+void LinkEvaluator::surface_points(uint32_t e, size_t count, std::array<double, 2> shift,
+                                   std::vector<SurfacePoint>& out) const {
     out.clear();
     if (elements_.is_surface(e)) {
         const auto& c = elements_.corners(e);
         const Triangle t{c[0], c[1], c[2]};
         for (size_t k = 0; k < count && k < pattern_.size(); ++k)
-            out.push_back({t.point(pattern_[k].w0, pattern_[k].w1, pattern_[k].w2),
-                           elements_.triangle(e)});
+            out.push_back({shifted_point(t, pattern_square_[k], shift), elements_.triangle(e)});
         return;
     }
     const ClusterTree& tree = elements_.tree();
     const Scene& scene = elements_.scene();
     const ClusterNode& node = tree.nodes[e];
     const size_t n = std::min<size_t>(count, node.triangle_count);
+    constexpr double kR2a = 0.75487766624669276, kR2b = 0.56984029099805327;
     for (size_t k = 0; k < n; ++k) {
         const uint32_t t =
             tree.triangle_order[node.first_triangle + (2 * k + 1) * node.triangle_count / (2 * n)];
-        out.push_back({(scene.p0[t] + scene.p1[t] + scene.p2[t]) * (1.0f / 3.0f), t});
+        const Triangle triangle{scene.p0[t], scene.p1[t], scene.p2[t]};
+        out.push_back({shifted_point(triangle, {double(k) * kR2a, double(k) * kR2b}, shift), t});
     }
 }
 
@@ -225,8 +259,8 @@ void LinkEvaluator::surface_points(uint32_t e, size_t count, std::vector<Surface
 void LinkEvaluator::cluster_segments(uint32_t r, uint32_t s, std::vector<SurfacePoint>& from,
                                      std::vector<SurfacePoint>& to,
                                      std::vector<ShadowSegment>& segments) const {
-    surface_points(r, kClusterSegments, from);
-    surface_points(s, kClusterSegments, to);
+    surface_points(r, kClusterSegments, pair_shift(s, r), from);
+    surface_points(s, kClusterSegments, pair_shift(r, s), to);
     for (size_t k = 0; k < kClusterSegments && !from.empty() && !to.empty(); ++k) {
         const SurfacePoint& a = from[k % from.size()];
         const SurfacePoint& b = to[(k * 7 + 3) % to.size()];  // pair points of different rank
@@ -253,13 +287,19 @@ Link LinkEvaluator::cluster_link(uint32_t r, uint32_t s, std::span<const uint8_t
         // nothing) for the oracle to refine if its bounds say it may matter.
         v = visible.empty() ? 0.0f : float(seen) / float(visible.size());
     }
-    // The fraction v is taken as the transmittance (as Sillion's extinction estimate is), so
-    // the bounds are the form factor's times v; except when no segment got through, where
-    // light may still pass between the samples: [0, 1] then, so such a link is refined rather
-    // than dropped while it could carry much.
+    // The fraction v is taken as the transmittance (as Sillion's extinction estimate is), but
+    // as an estimate only: unless every segment got through, the link's transport may be
+    // anything from 0 to the form factor's upper bound, so the oracle refines it like a
+    // partly hidden surface link rather than trusting a handful of rays. With bounds of
+    // [f.lower v, f.upper v], the floor under a 2 cm slit kept cluster links whose segments
+    // happened to pass it: 85% too much light when the floor, the emitter and the slab were
+    // 4 x 4 quads each (Stability.LightThroughANarrowSlit*), -1.4% with these bounds. The
+    // furnished room of the main job pays 11% more shadow rays for it (16.0 s -> 18.1 s). A
+    // visibility interval of v -+ 1/sqrt(segments) cost as much and left 32 x 32 floor quads
+    // 19% too bright.
     const FormFactorBounds f = form_factor_range(r, s);
-    if (v == 0.0f) return Link{s, v, 0.0f, float(f.upper)};
-    return Link{s, v, float(f.lower * v), float(f.upper * v)};
+    if (v < 1.0f) return Link{s, v, 0.0f, float(f.upper)};
+    return Link{s, v, float(f.lower), float(f.upper)};
 }
 
 }  // namespace clusterbake

@@ -6,6 +6,7 @@
 // its packets alone.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -73,7 +74,8 @@ private:
     void cluster_segments(uint32_t r, uint32_t s, std::vector<SurfacePoint>& from,
                           std::vector<SurfacePoint>& to,
                           std::vector<ShadowSegment>& segments) const;
-    void surface_points(uint32_t e, size_t count, std::vector<SurfacePoint>& out) const;
+    void surface_points(uint32_t e, size_t count, std::array<double, 2> shift,
+                        std::vector<SurfacePoint>& out) const;
     Link surface_link(uint32_t s, const PairWork& work, std::span<const double> kernels,
                       std::span<const uint8_t> visible) const;
     Link cluster_link(uint32_t r, uint32_t s, std::span<const uint8_t> visible) const;
@@ -85,6 +87,9 @@ private:
     // Per dense point, its parent in pattern_ (triangle_sample_parents), whose shadow segment
     // it shares; empty when the patterns are not nested (each dense point then has its own).
     const std::vector<uint32_t> dense_parent_;
+    // Where each point of pattern_ lies in the unit square of uniform_triangle_sample
+    // (surface_points moves them there).
+    const std::vector<std::array<double, 2>> pattern_square_;
 };
 
 }  // namespace clusterbake

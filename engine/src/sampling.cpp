@@ -159,6 +159,11 @@ TriangleSample uniform_triangle_sample(double u1, double u2) {
     return {1.0 - s, s * (1.0 - u2), s * u2, 1.0};
 }
 
+std::array<double, 2> uniform_triangle_coordinates(const TriangleSample& w) {
+    const double s = 1.0 - w.w0;
+    return {s * s, s > 0.0 ? w.w2 / s : 0.0};
+}
+
 uint64_t mix_bits(uint64_t value) {
     value += 0x9e3779b97f4a7c15ull;
     value = (value ^ (value >> 30)) * 0xbf58476d1ce4e5b9ull;

@@ -177,6 +177,27 @@ TEST(FormFactorSampling, UniformTriangleSamplesHaveTheRightMoments) {
     EXPECT_NEAR(m11 / n, 1.0 / 6, 2 * tol);
 }
 
+TEST(FormFactorSampling, UniformTriangleCoordinatesInvertTheSample) {
+    // Every point of the 16-point pattern maps to a point of the unit square and back to itself
+    // (to rounding), and so do random points; at the corner w0 = 1, u1 = 0.
+    std::vector<TriangleSample> points = triangle_samples(16);
+    Pcg32 rng(7);
+    for (int k = 0; k < 1000; ++k)
+        points.push_back(uniform_triangle_sample(rng.next_double(), rng.next_double()));
+    for (const TriangleSample& w : points) {
+        const auto [u1, u2] = uniform_triangle_coordinates(w);
+        ASSERT_GE(u1, 0.0);
+        ASSERT_LE(u1, 1.0);
+        ASSERT_GE(u2, 0.0);
+        ASSERT_LE(u2, 1.0);
+        const TriangleSample back = uniform_triangle_sample(u1, u2);
+        EXPECT_NEAR(back.w0, w.w0, 1e-12);
+        EXPECT_NEAR(back.w1, w.w1, 1e-12);
+        EXPECT_NEAR(back.w2, w.w2, 1e-12);
+    }
+    EXPECT_EQ(uniform_triangle_coordinates({1.0, 0.0, 0.0, 1.0})[0], 0.0);
+}
+
 TEST(FormFactorPcg32, MatchesTheReferenceOutput) {
     // pcg32-demo (pcg-random.org minimal C implementation) with initstate 42, initseq 54.
     Pcg32 rng = Pcg32::from_raw(42, 54);

@@ -3,6 +3,7 @@
 // case also checks that no value is NaN, infinite or negative.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -303,30 +304,36 @@ TEST(Stability, TJunctionsInTheInput) {
     }
 }
 
-// KNOWN FAILURE, disabled until the solver is fixed (run it with
-// --gtest_also_run_disabled_tests). A black floor under a 1 m emitter (Le = 1) 1 m up, and
-// halfway between a black 2 m slab with a 2 cm slit along z through its middle. Under the slit
-// the floor sees the emitter only through it: from (x0, 0, z0) a strip x in [-2w - x0, 2w - x0]
-// of the emitter (w the half width), and H = integral over it of 1 / r^4 (h = 1). Nearly every
-// link from the floor there to the emitter has all of its samples blocked at first; the light
-// comes from their refinement. Measured, with the floor, emitter and slab split into 1, 1, 1
-// quads as here: +35%; 1, 2, 2: +2.4%; 2, 2, 2: +1.1%; 32, 2, 2: +6.5%; 4, 4, 4: +85%. Light
-// through narrow openings is too bright by an amount that depends on the tessellation. The
-// values are the same at 05ff5a1, before the speed-ups of the session that wrote this test.
-// Tolerance 10%.
-TEST(Stability, DISABLED_LightThroughANarrowSlitMatchesTheClosedForm) {
+// Light through a slit. A black floor under a 1 m emitter (Le = 1) 1 m up, and halfway between
+// a black 2 m slab with a 2 cm slit along z through its middle; the floor, the emitter and the
+// slab (both halves) are split into `floor`, `emitter`, `slab` quads a side. Under the slit the
+// floor sees the emitter only through it: from (x0, 0, z0) a strip x in [-2w - x0, 2w - x0] of
+// the emitter (w the half width), and H = integral over it of 1 / r^4 (height 1). Returns the
+// area-weighted mean H of the floor's leaves within 10 cm of the slit's middle, solved and by
+// that integral (64 x 64 midpoint quadrature) at their centroids.
+struct SlitLight {
+    double solved = 0.0, exact = 0.0;
+};
+
+SlitLight light_through_a_slit(int floor, int emitter, int slab) {
     Scene scene;
     scene.objects.resize(1);
     const uint32_t black = add_material(scene, 0.0f, Vec3f(0.0f));
     const uint32_t lamp = add_material(scene, 0.0f, Vec3f(1.0f));
+    auto add_grid = [&](Vec3f o, Vec3f u, Vec3f v, uint32_t material, int cells) {
+        for (int i = 0; i < cells; ++i)
+            for (int j = 0; j < cells; ++j)
+                add_quad(scene, o + u * (float(i) / cells) + v * (float(j) / cells),
+                         u * (1.0f / cells), v * (1.0f / cells), material);
+    };
     constexpr float kHalfWidth = 0.01f;
     const float side = 1.0f - kHalfWidth;
-    add_quad(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, black);             // floor, faces +y
-    add_quad(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, lamp);        // faces -y
-    add_quad(scene, {-1, 0.5f, -1}, {0, 0, 2}, {side, 0, 0}, black);       // slab, faces +y
-    add_quad(scene, {1 - side, 0.5f, -1}, {0, 0, 2}, {side, 0, 0}, black);
+    add_grid({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, black, floor);           // faces +y
+    add_grid({-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, lamp, emitter);    // faces -y
+    add_grid({-1, 0.5f, -1}, {0, 0, 2}, {side, 0, 0}, black, slab);      // faces +y
+    add_grid({1 - side, 0.5f, -1}, {0, 0, 2}, {side, 0, 0}, black, slab);
     std::unique_ptr<Solved> solved = solve(scene, RadiositySettings{});
-    ASSERT_TRUE(solved);
+    if (!solved) return {};
     auto exact = [&](double x0, double z0) {
         constexpr int kSteps = 64;
         const double xa = -2 * kHalfWidth - x0, dx = 4 * kHalfWidth / kSteps, dz = 1.0 / kSteps;
@@ -350,11 +357,45 @@ TEST(Stability, DISABLED_LightThroughANarrowSlitMatchesTheClosedForm) {
         exact_sum += double(el.area(e)) * exact(c.x, c.z);
         area += el.area(e);
     }
-    ASSERT_GT(area, 0.0);
-    const double got = solved_sum / area, want = exact_sum / area;
-    std::printf("  under the slit: H %.5f, closed form %.5f (%+.1f%%)\n", got, want,
-                100.0 * (got - want) / want);
-    EXPECT_NEAR(got, want, 0.1 * want);
+    EXPECT_GT(area, 0.0);
+    if (area == 0.0) return {};
+    const SlitLight out{solved_sum / area, exact_sum / area};
+    std::printf("  %d, %d, %d quads: under the slit H %.5f, closed form %.5f (%+.1f%%)\n", floor,
+                emitter, slab, out.solved, out.exact, 100.0 * (out.solved - out.exact) / out.exact);
+    return out;
+}
+
+// With finer grids the floor's light comes through cluster links too. Their few segments are no
+// estimate of the visibility through a slit: before cluster_link's bounds took a partly hidden
+// cluster link as uncertain (so that it is refined), this was +85% with 4, 4, 4 quads and
+// +6.5% with 32, 2, 2 (+41% and +31% with surface_points' shifted points); -1.4% and -4.5%
+// after. Tolerance 10%.
+TEST(Stability, LightThroughANarrowSlitMatchesTheClosedFormWithFineGrids) {
+    for (const auto [floor, emitter, slab] : {std::array{4, 4, 4}, std::array{32, 2, 2}}) {
+        const SlitLight light = light_through_a_slit(floor, emitter, slab);
+        EXPECT_NEAR(light.solved, light.exact, 0.1 * light.exact)
+            << floor << ", " << emitter << ", " << slab << " quads";
+    }
+}
+
+// KNOWN FAILURE, disabled until the solver is fixed (run it with
+// --gtest_also_run_disabled_tests): with coarse grids the result depends on the tessellation,
+// measured: 1, 1, 1 quads +35%; 3, 3, 3 +19%; 8, 1, 1 +83% (1, 2, 2 +2.4%; 2, 2, 2 +1.1%). The
+// cause is in the surface links: a shadow segment joins the same barycentric point of the
+// receiver and of the sender, and on regular grids the segments' crossings of the slab fall on
+// a lattice of their own, whose points inside the slit are too many or too few for its width.
+// Shifting each pair's sender points by a hashed offset (a Cranley-Patterson rotation) put
+// every case here and 2, 2, 2 and 4, 4, 4 within 10% at eps 0.002 and 0.0005 (the fixed
+// points are off by -36% to +35% at 0.0005, -8% to +21% at 0.0001), but raised the Cornell
+// box's RMS error (--sharp, the report's probes) from 1.8% to 2.4% at eps 0.03 and from 2.6%
+// to 3.7% at 0.05, so it is not done. Tolerance 10%.
+TEST(Stability, DISABLED_LightThroughANarrowSlitMatchesTheClosedForm) {
+    for (const auto [floor, emitter, slab] :
+         {std::array{1, 1, 1}, std::array{3, 3, 3}, std::array{8, 1, 1}}) {
+        const SlitLight light = light_through_a_slit(floor, emitter, slab);
+        EXPECT_NEAR(light.solved, light.exact, 0.1 * light.exact)
+            << floor << ", " << emitter << ", " << slab << " quads";
+    }
 }
 
 TEST(Stability, OneSidedAndDoubleSidedFloors) {

@@ -4,6 +4,7 @@
 // same numbers on every run and every thread count.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -71,6 +72,8 @@ std::vector<uint32_t> triangle_sample_parents(int count);
 // (u1, u2) uniform in [0,1)^2 (the square-root parameterisation, pbrt's SampleUniformTriangle is
 // equivalent). Returned as {w0, w1, w2, weight = 1}.
 TriangleSample uniform_triangle_sample(double u1, double u2);
+// Its inverse: the (u1, u2) in [0,1]^2 that uniform_triangle_sample maps to the point w.
+std::array<double, 2> uniform_triangle_coordinates(const TriangleSample& w);
 
 // SplitMix64's output function (Steele, Lea, Flood 2014): a bijective 64-bit mixer that sends
 // nearby inputs to unrelated outputs.
