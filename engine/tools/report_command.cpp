@@ -41,7 +41,8 @@ constexpr std::string_view kUsageHead =
     "usage: clusterbake report SCENE --out DIR [--eps-list A,B,...] [--probes N]\n"
     "                          [--reference-spp N] [--seed S] [--emission NAME=R,G,B]...\n"
     "                          [--emission-scale R,G,B] [--sky R,G,B] [--sky-exr FILE]\n"
-    "                          [--methods M,...] [--no-stability] [--quiet]\n"
+    "                          [--methods M,...] [--timing-rounds N] [--no-stability]\n"
+    "                          [--quiet]\n"
     "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
     "  --out             the directory for error_vs_time.csv, error_vs_time.png, report.md\n"
     "                    and probes.csv (each probe, its reference and every bake's H);\n"
@@ -56,7 +57,10 @@ constexpr std::string_view kUsageHead =
     "                    quarter of this)\n"
     "  --seed            random seed of the probes and the reference (default 1)\n"
     "  --methods         the methods to bake, from the list above (default all); e.g. error\n"
-    "                    alone on a large scene\n";
+    "                    alone on a large scene\n"
+    "  --timing-rounds   time every bake and every point of the reference's curve this many\n"
+    "                    times, in rounds over the whole list, and keep the fastest\n"
+    "                    (default 1; the values are those of the first round)\n";
 constexpr std::string_view kUsageTail =
     "  --no-stability    leave out report.md's stability section (closed box and sphere\n"
     "                    furnaces at rho 0.9 to 0.9999, a few seconds)\n"
@@ -78,6 +82,11 @@ struct Options {
     // the lamp's bright gap), which swamps a 5% solver error; 4096 halves it.
     int reference_spp = 4096;
     uint64_t seed = 1;
+    // Why rounds over the whole list rather than repeating each run: on a shared machine a slow
+    // spell lasts minutes (one Cornell bake measured 0.66 s, then 1.00 s two minutes later), so
+    // back-to-back repeats of one run would all fall in it, while a later round finds every
+    // line, the bakes and the path tracer alike, at another time.
+    int timing_rounds = 1;
     SceneOptions scene_options;
     bool stability = true;
     bool quiet = false;
@@ -174,7 +183,8 @@ Expected<Options> parse(Args& args) {
         } else if (arg == "--no-stability") {
             o.stability = false;
         } else if (arg == "--out" || arg == "--eps-list" || arg == "--probes" ||
-                   arg == "--reference-spp" || arg == "--seed" || arg == "--methods") {
+                   arg == "--reference-spp" || arg == "--seed" || arg == "--methods" ||
+                   arg == "--timing-rounds") {
             Expected<std::string> v = args.value_of(arg);
             if (!v) return v.status();
             if (arg == "--out") o.out_dir = *v;
@@ -193,6 +203,8 @@ Expected<Options> parse(Args& args) {
             if (arg == "--reference-spp")
                 parsed = assign(parse_integer(*v, arg, 2, 1 << 30), o.reference_spp);
             if (arg == "--seed") parsed = assign(parse_integer(*v, arg, 0, kMaxSeed), o.seed);
+            if (arg == "--timing-rounds")
+                parsed = assign(parse_integer(*v, arg, 1, 100), o.timing_rounds);
             if (!parsed) return parsed;
         } else if (Status s = accept_scene_argument(arg, o.scene); !s) {
             return s;
@@ -568,7 +580,12 @@ std::string markdown(const Options& o, const std::vector<Row>& rows,
        << number(scoring.noise)
        << ": included in rms_rel_error, removed in quadrature from rms_rel_error_net.\n";
     md << "- seconds: the hierarchy build, the Embree scene, the solve and the final gather at "
-          "the probes (final_gather.h; for error_baked the refined output mesh instead); "
+          "the probes (final_gather.h; for error_baked the refined output mesh instead)"
+       << (o.timing_rounds > 1
+               ? ", the fastest of " + std::to_string(o.timing_rounds) +
+                     " rounds over every bake and point of the reference's curve"
+               : std::string())
+       << "; "
           "rays: shadow_rays + direct_rays + the gather's (bakes), "
           "all traced rays (reference); "
           "peak_mb: the process's peak RSS so far, when the row was measured.\n";
@@ -658,6 +675,7 @@ int run_report(Args& args, int argc, char** argv) {
         return place_probes(scene, sides, o.probes, o.seed);
     };
     std::vector<std::string> skipped;
+    std::vector<const Method*> methods;
     for (const Method& method : kMethods) {
         if (!selected(o, method)) continue;
         if (method.linking == RadiositySettings::InitialLinking::kQuadratic &&
@@ -668,15 +686,18 @@ int run_report(Args& args, int argc, char** argv) {
                               std::to_string(RadiositySettings::kMaxQuadraticTriangles));
             continue;
         }
+        methods.push_back(&method);
+    }
+    for (const Method* method : methods)
         for (double eps : o.eps_list) {
             // The product's line also reads the probes off its baked output mesh.
-            const bool as_baked = method.name == kProductLine;
-            Expected<Bake> b = bake(scene, two_sided, light->sky, eps, method, as_baked, probes,
+            const bool as_baked = method->name == kProductLine;
+            Expected<Bake> b = bake(scene, two_sided, light->sky, eps, *method, as_baked, probes,
                                     place, bar.progress());
             if (!b) return failed(b.status());
             if (bar.progress().cancelled()) return interrupted();
             Row row;
-            row.method = method.name;
+            row.method = method->name;
             row.eps = eps;
             row.seconds = b->seconds;
             row.links = (long long)b->stats.links;
@@ -697,18 +718,22 @@ int run_report(Args& args, int argc, char** argv) {
             }
             rows.push_back(std::move(row));
         }
-    }
 
     // ---- the reference, and its own curve at fewer paths (another seed, the same probes)
     Expected<PathTracer> tracer = PathTracer::create(scene, light->sky);
     if (!tracer) return failed(tracer.status());
     std::vector<Row> reference_rows;
     // Powers of 4 up to a quarter of the reference (closer ones are too close to judge).
-    for (int spp = 16; 4LL * spp <= o.reference_spp; spp *= 4) {
+    std::vector<int> curve_spp;
+    for (int spp = 16; 4LL * spp <= o.reference_spp; spp *= 4) curve_spp.push_back(spp);
+    auto trace_curve_point = [&](int spp) {
         ReferenceSettings settings;
         settings.samples_per_probe = spp;
         settings.seed = o.seed + 1;
-        Expected<ReferenceResult> r = tracer->trace(probes, settings, &bar.progress());
+        return tracer->trace(probes, settings, &bar.progress());
+    };
+    for (int spp : curve_spp) {
+        Expected<ReferenceResult> r = trace_curve_point(spp);
         if (!r) return failed(r.status());
         Row row;
         row.method = "reference_spp_" + std::to_string(spp);
@@ -717,6 +742,41 @@ int run_report(Args& args, int argc, char** argv) {
         row.peak_mb = peak_rss_mb();
         for (const ReferenceValue& v : r->values) row.values.push_back(v.irradiance);
         reference_rows.push_back(std::move(row));
+    }
+
+    // ---- later timing rounds (--timing-rounds): the same bakes and curve points again, in the
+    // same order, each row keeping its fastest time. Bakes and the reference are deterministic,
+    // so a round whose values differ from the first's is a bug, and fails the report.
+    for (int round = 1; round < o.timing_rounds; ++round) {
+        size_t next = 0;
+        const Status differs(StatusCode::kInternal,
+                             "timing round " + std::to_string(round + 1) +
+                                 " gave other values than the first (not deterministic)");
+        for (const Method* method : methods)
+            for (double eps : o.eps_list) {
+                const bool as_baked = method->name == kProductLine;
+                Expected<Bake> b = bake(scene, two_sided, light->sky, eps, *method, as_baked,
+                                        probes, place, bar.progress());
+                if (!b) return failed(b.status());
+                if (bar.progress().cancelled()) return interrupted();
+                Row& row = rows[next++];
+                if (b->probe_values != row.values) return failed(differs);
+                row.seconds = std::min(row.seconds, b->seconds);
+                if (as_baked) {
+                    Row& baked = rows[next++];
+                    if (b->baked_values != baked.values) return failed(differs);
+                    baked.seconds = std::min(baked.seconds, b->baked_seconds);
+                }
+            }
+        for (size_t k = 0; k < curve_spp.size(); ++k) {
+            Expected<ReferenceResult> r = trace_curve_point(curve_spp[k]);
+            if (!r) return failed(r.status());
+            if (bar.progress().cancelled()) return interrupted();
+            Row& row = reference_rows[k];
+            for (size_t i = 0; i < r->values.size(); ++i)
+                if (!(r->values[i].irradiance == row.values[i])) return failed(differs);
+            row.seconds = std::min(row.seconds, r->stats.seconds);
+        }
     }
     ReferenceSettings settings;
     settings.samples_per_probe = o.reference_spp;

@@ -80,6 +80,8 @@ TEST_F(CliReportTest, UsageErrors) {
                        "unknown method 'fast'");
     expect_usage_error({"report", scene.string(), "--out", out, "--emission", "Nope"}, kUsage,
                        "--emission");
+    expect_usage_error({"report", scene.string(), "--out", out, "--timing-rounds", "0"}, kUsage,
+                       "--timing-rounds");
     EXPECT_FALSE(fs::exists(out));
 
     const ProcessResult help = run({"report", "--help"});
@@ -222,6 +224,30 @@ TEST_F(CliReportTest, MethodsSelectTheBakes) {
     EXPECT_TRUE(contains(md, "| jacobi |")) << md;
     for (const char* absent : {"| bf |", "| isotropic |", "| quadratic |", "BF refinement"})
         EXPECT_FALSE(contains(md, absent)) << absent << "\n" << md;
+}
+
+TEST_F(CliReportTest, TimingRoundsKeepTheValuesOfTheFirst) {
+    // Two rounds time every bake and curve point twice; the values (probes.csv) are those of one
+    // round, byte for byte, and report.md says the seconds are the faster of the two.
+    fs::path scene;
+    ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
+    auto report = [&](const fs::path& out, const char* rounds) {
+        const ProcessResult r =
+            run({"report", scene.string(), "--eps-list", "0.3", "--probes", "20",
+                 "--reference-spp", "256", "--methods", "error", "--no-stability", "--quiet",
+                 "--timing-rounds", rounds, "--out", out.string()});
+        EXPECT_EQ(r.exit_code, 0) << describe(r);
+    };
+    const fs::path once = path("one round"), twice = path("two rounds");
+    report(once, "1");
+    report(twice, "2");
+    EXPECT_EQ(read_text(once / "probes.csv"), read_text(twice / "probes.csv"));
+    const std::string md = read_text(twice / "report.md");
+    EXPECT_TRUE(contains(md, "the fastest of 2 rounds")) << md;
+    EXPECT_FALSE(contains(read_text(once / "report.md"), "rounds over every bake"));
+    // Each row once, not once per round: the header, error, error_baked, the curve at 16 and
+    // 64 paths, and the empty piece after the last newline.
+    EXPECT_EQ(split(read_text(twice / "error_vs_time.csv"), '\n').size(), 6u);
 }
 
 }  // namespace
