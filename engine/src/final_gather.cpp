@@ -160,7 +160,8 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
             continue;
         }
         const double f = point_to_triangle_form_factor(x_double, n_double, geometry_[e].triangle,
-                                                       Sidedness::kOneSided);
+                                                       Sidedness::kOneSided,
+                                                       FarSenders::kFarQuadrature);
         if (!(f > 0.0)) continue;
         const bool near = regather_near && k == 0 && f >= settings_.near_min_form_factor &&
                           !at_least_radii_away(e, x, settings_.near_radii) &&

@@ -177,6 +177,32 @@ double polygon_form_factor(Vec3d p, Vec3d n, const PreparedPolygon& polygon, Sid
     return std::clamp(f, 0.0, 1.0);
 }
 
+// FarSenders::kFarQuadrature's rule (form_factor.h): true and `out` set where it applies.
+// v: the corners, pn the unit front normal, n the receiver's unit normal (both non-zero).
+bool far_form_factor(Vec3d x, Vec3d n, const Vec3d* v, Vec3d pn, double area, double radius2,
+                     Sidedness sides, double& out) {
+    const Vec3d centroid = (v[0] + v[1] + v[2]) * (1.0 / 3.0);
+    const Vec3d to_centroid = centroid - x;
+    if (dot(to_centroid, to_centroid) < kFarSenderRadii * kFarSenderRadii * radius2) return false;
+    const double height = dot(pn, x - v[0]);
+    if (sides == Sidedness::kOneSided && height <= 0.0) {
+        out = 0.0;  // behind a one-sided sender (never on its plane: the sender is far)
+        return true;
+    }
+    for (int i = 0; i < 3; ++i)
+        if (!(dot(n, v[i] - x) > 0.0)) return false;  // cut by the tangent plane: clip exactly
+    double sum = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        // Strang and Fix: (2/3, 1/6, 1/6) and its permutations, weights 1/3.
+        const Vec3d y = (v[i] * 4.0 + v[(i + 1) % 3] + v[(i + 2) % 3]) * (1.0 / 6.0);
+        const Vec3d d = y - x;
+        const double r2 = dot(d, d);
+        sum += dot(n, d) / (r2 * r2);
+    }
+    out = std::clamp(area * std::abs(height) * sum / (3.0 * kPi), 0.0, 1.0);
+    return true;
+}
+
 double triangle_form_factor(Vec3d p, Vec3d n, Vec3d a, Vec3d b, Vec3d c, Sidedness sides) {
     const Vec3d v[3] = {a, b, c};
     Vec3d scratch[4];
@@ -200,11 +226,22 @@ PreparedTriangle prepare_triangle(Vec3f a, Vec3f b, Vec3f c) {
     const PreparedPolygon p = prepare_polygon(v.data(), 3, cross(v[1] - v[0], v[2] - v[0]));
     t.normal = p.pn;
     t.magnitude = p.magnitude;
+    t.area = 0.5 * length(cross(v[1] - v[0], v[2] - v[0]));
+    const Vec3d centroid = (v[0] + v[1] + v[2]) * (1.0 / 3.0);
+    for (const Vec3d& corner : v)
+        t.radius2 = std::max(t.radius2, dot(corner - centroid, corner - centroid));
     return t;
 }
 
 double point_to_triangle_form_factor(Vec3d point, Vec3d unit_normal,
-                                     const PreparedTriangle& sender_triangle, Sidedness sender) {
+                                     const PreparedTriangle& sender_triangle, Sidedness sender,
+                                     FarSenders far) {
+    double value = 0.0;
+    if (far == FarSenders::kFarQuadrature && dot(sender_triangle.normal, sender_triangle.normal) > 0.0 &&
+        dot(unit_normal, unit_normal) > 0.0 &&
+        far_form_factor(point, unit_normal, sender_triangle.corners.data(), sender_triangle.normal,
+                        sender_triangle.area, sender_triangle.radius2, sender, value))
+        return value;
     const PreparedPolygon polygon{sender_triangle.corners.data(), 3, sender_triangle.normal,
                                   sender_triangle.magnitude};
     Vec3d scratch[4];
@@ -230,15 +267,29 @@ double point_to_polygon_form_factor(Vec3f point, Vec3f normal, std::span<const V
 }
 
 void point_to_triangle_form_factors(std::span<const Vec3f> points, Vec3f normal, Vec3f a, Vec3f b,
-                                    Vec3f c, Sidedness sender, std::span<double> out) {
+                                    Vec3f c, Sidedness sender, std::span<double> out,
+                                    FarSenders far) {
     CB_CHECK(out.size() == points.size());
     const Vec3d v[3] = {to_double(a), to_double(b), to_double(c)};
     const PreparedPolygon polygon = prepare_polygon(v, 3, cross(v[1] - v[0], v[2] - v[0]));
     const Vec3d n = normalize(to_double(normal));
     Vec3d scratch[4];
     double lengths[4];
-    for (size_t i = 0; i < points.size(); ++i)
-        out[i] = polygon_form_factor(to_double(points[i]), n, polygon, sender, scratch, lengths);
+    const bool quadrature = far == FarSenders::kFarQuadrature && dot(polygon.pn, polygon.pn) > 0.0 &&
+                            dot(n, n) > 0.0;
+    double area = 0.0, radius2 = 0.0;
+    if (quadrature) {
+        area = 0.5 * length(cross(v[1] - v[0], v[2] - v[0]));
+        const Vec3d centroid = (v[0] + v[1] + v[2]) * (1.0 / 3.0);
+        for (const Vec3d& corner : v)
+            radius2 = std::max(radius2, dot(corner - centroid, corner - centroid));
+    }
+    for (size_t i = 0; i < points.size(); ++i) {
+        const Vec3d x = to_double(points[i]);
+        if (quadrature && far_form_factor(x, n, v, polygon.pn, area, radius2, sender, out[i]))
+            continue;
+        out[i] = polygon_form_factor(x, n, polygon, sender, scratch, lengths);
+    }
 }
 
 double element_form_factor(const Triangle& receiver, const Triangle& sender,

@@ -160,7 +160,8 @@ void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
     kernels.resize(first + pattern.size());
     point_to_triangle_form_factors(std::span<const Vec3f>(points, pattern.size()), n, sc[0], sc[1],
                                    sc[2], Sidedness::kOneSided,
-                                   std::span<double>(kernels.data() + first, pattern.size()));
+                                   std::span<double>(kernels.data() + first, pattern.size()),
+                                   FarSenders::kFarQuadrature);
     work.shared_segments = work.pattern == &dense_pattern_ && !dense_parent_.empty();
     if (!work.shared_segments) {
         for (size_t i = 0; i < pattern.size(); ++i)

@@ -318,15 +318,17 @@ TEST(FormFactorPoint, BatchedAndPreparedMatchOneByOneBitForBit) {
     const std::vector<Vec3f> points = {{0.2f, 0.2f, 1}, {0.2f, 0.2f, 0},      {0.5f, 0, 0},
                                        {0, 0, 0},       {1, 1, 0},            {0.3f, 0.3f, -1},
                                        {2, 2, 1e-7f},   {-0.5f, 0.25f, 0.3f}, {5, -3, 2},
-                                       {0.1f, 0.1f, 1e-9f}};
+                                       {0.1f, 0.1f, 1e-9f}, {0.2f, 0.2f, 8},  {-6, 1, 3}};
     const std::vector<Vec3f> normals = {{0, 0, -1}, {0, 0, 3}, {1, 0, 0},  {0.3f, -0.2f, -0.9f},
                                         {0, 0, 0},  {0, 1, 0}, {0, 0, 1}};
     const std::array<std::array<Vec3f, 3>, 3> senders = {{{a, b, c}, {a, c, b}, {a, b, b}}};
     for (const auto& t : senders)
         for (Vec3f n : normals)
             for (Sidedness sides : {Sidedness::kOneSided, Sidedness::kDoubleSided}) {
-                std::vector<double> batched(points.size());
+                std::vector<double> batched(points.size()), far_batched(points.size());
                 point_to_triangle_form_factors(points, n, t[0], t[1], t[2], sides, batched);
+                point_to_triangle_form_factors(points, n, t[0], t[1], t[2], sides, far_batched,
+                                               FarSenders::kFarQuadrature);
                 // And the prepared sender (the final gather's), point by point.
                 const PreparedTriangle prepared = prepare_triangle(t[0], t[1], t[2]);
                 const Vec3d unit_normal = normalize(to_double(n));
@@ -341,8 +343,135 @@ TEST(FormFactorPoint, BatchedAndPreparedMatchOneByOneBitForBit) {
                     EXPECT_EQ(std::memcmp(&one, &from_prepared, sizeof one), 0)
                         << "point " << i << ": " << one << " one by one, " << from_prepared
                         << " prepared";
+                    // With the far quadrature the batched and the prepared paths agree too.
+                    const double far_prepared =
+                        point_to_triangle_form_factor(to_double(points[i]), unit_normal, prepared,
+                                                      sides, FarSenders::kFarQuadrature);
+                    EXPECT_EQ(std::memcmp(&far_batched[i], &far_prepared, sizeof one), 0)
+                        << "point " << i << ": " << far_batched[i] << " batched, "
+                        << far_prepared << " prepared (far quadrature)";
                 }
             }
+}
+
+// Random far senders for FarSenders::kFarQuadrature: a triangle about the origin (half of them
+// slivers, flattened 100x), the point kFarSenderRadii to twice that of its radii away in a
+// random direction, a random receiver normal with the whole triangle in front, the triangle
+// facing the point. Returns false for a draw that does not qualify.
+bool far_configuration(Pcg32& rng, std::array<Vec3f, 3>& corners, Vec3f& point, Vec3f& normal) {
+    auto gaussian = [&] {  // Box-Muller
+        const double u = 1.0 - rng.next_double(), v = rng.next_double();
+        return std::sqrt(-2.0 * std::log(u)) * std::cos(2.0 * kPi * v);
+    };
+    auto direction = [&] {
+        const Vec3d d{gaussian(), gaussian(), gaussian()};
+        return normalize(d);
+    };
+    const bool sliver = rng.next_double() < 0.5;
+    Vec3d v[3];
+    for (Vec3d& x : v) x = {gaussian(), gaussian(), gaussian() * (sliver ? 0.01 : 1.0)};
+    const Vec3d centroid = (v[0] + v[1] + v[2]) * (1.0 / 3.0);
+    double radius2 = 0.0;
+    for (Vec3d& x : v) {
+        x = x - centroid;
+        radius2 = std::max(radius2, dot(x, x));
+    }
+    const Vec3d x = direction() * (-kFarSenderRadii * std::sqrt(radius2) * (1.0 + rng.next_double()));
+    const Vec3d n = direction();
+    for (const Vec3d& corner : v)
+        if (!(dot(n, corner - x) > 0.0)) return false;
+    if (dot(cross(v[1] - v[0], v[2] - v[0]), x - v[0]) < 0.0) std::swap(v[1], v[2]);
+    for (int i = 0; i < 3; ++i) corners[i] = {float(v[i].x), float(v[i].y), float(v[i].z)};
+    point = {float(x.x), float(x.y), float(x.z)};
+    normal = {float(n.x), float(n.y), float(n.z)};
+    // The float rounding must leave it far and in front.
+    const Vec3d c = (to_double(corners[0]) + to_double(corners[1]) + to_double(corners[2])) * (1.0 / 3.0);
+    double r2 = 0.0;
+    for (Vec3f corner : corners) {
+        r2 = std::max(r2, dot(to_double(corner) - c, to_double(corner) - c));
+        if (!(dot(to_double(normal), to_double(corner) - to_double(point)) > 0.0)) return false;
+    }
+    return dot(c - to_double(point), c - to_double(point)) >= 1.01 * kFarSenderRadii * kFarSenderRadii * r2;
+}
+
+TEST(FormFactorPoint, FarQuadratureIsWithinItsStatedError) {
+    // form_factor.h states: relative error at most 0.21% (bound here 0.3%), mean -0.0001%
+    // (bound 0.005%). The prepared path agrees (bit for bit on fixed inputs:
+    // BatchedAndPreparedMatchOneByOneBitForBit), and the quadrature is taken (values differ
+    // from Lambert's in their last bits at least).
+    Pcg32 rng(4242);
+    double sum = 0.0, worst = 0.0;
+    int count = 0, differ = 0;
+    for (int draw = 0; draw < 20000; ++draw) {
+        std::array<Vec3f, 3> t;
+        Vec3f x, n;
+        if (!far_configuration(rng, t, x, n)) continue;
+        const double exact = point_to_triangle_form_factor(x, n, t[0], t[1], t[2],
+                                                           Sidedness::kOneSided);
+        ASSERT_GT(exact, 0.0);
+        double batched = 0.0;
+        point_to_triangle_form_factors(std::span<const Vec3f>(&x, 1), n, t[0], t[1], t[2],
+                                       Sidedness::kOneSided, std::span<double>(&batched, 1),
+                                       FarSenders::kFarQuadrature);
+        const double prepared =
+            point_to_triangle_form_factor(to_double(x), normalize(to_double(n)),
+                                          prepare_triangle(t[0], t[1], t[2]), Sidedness::kOneSided,
+                                          FarSenders::kFarQuadrature);
+        EXPECT_NEAR(prepared, batched, 1e-6 * batched);
+        const double e = (batched - exact) / exact;
+        sum += e;
+        worst = std::max(worst, std::abs(e));
+        differ += batched != exact;
+        ++count;
+    }
+    ASSERT_GT(count, 5000);
+    std::printf("  %d far senders: relative error at most %.3g%%, mean %+.2g%%\n", count,
+                100.0 * worst, 100.0 * sum / count);
+    EXPECT_LT(worst, 3e-3);
+    EXPECT_LT(std::abs(sum / count), 5e-5);
+    EXPECT_GT(differ, count * 9 / 10);
+}
+
+TEST(FormFactorPoint, FarQuadratureLeavesNearAndCutSendersExact) {
+    // Nearer than kFarSenderRadii, or cut by the receiver's tangent plane, the value is
+    // Lambert's, bit for bit; far behind a one-sided sender it is 0.
+    const Vec3f a{0, 0, 0}, b{1, 0, 0}, c{0, 1, 0};  // radius sqrt(5) / 3 about (1/3, 1/3, 0)
+    // Nearer than 6 radii (sqrt(5) / 3 each), at any normal; or far, with a tangent plane
+    // through the triangle (normal along x from above its middle).
+    const std::vector<Vec3f> points = {{0.3f, 0.3f, 1.0f}, {0.3f, 0.3f, 3.0f}, {-1, 0.5f, 0.2f}};
+    const std::vector<Vec3f> normals = {{0, 0, -1}, {1, 0, -1}, {-1, -1, 0}};
+    for (Vec3f n : normals)
+        for (Vec3f x : points) {
+            const double exact = point_to_triangle_form_factor(x, n, a, b, c, Sidedness::kOneSided);
+            double fast = 0.0;
+            point_to_triangle_form_factors(std::span<const Vec3f>(&x, 1), n, a, b, c,
+                                           Sidedness::kOneSided, std::span<double>(&fast, 1),
+                                           FarSenders::kFarQuadrature);
+            EXPECT_EQ(std::memcmp(&exact, &fast, sizeof exact), 0)
+                << "point (" << x.x << ", " << x.y << ", " << x.z << "): " << exact << " exact, "
+                << fast << " with kFarQuadrature";
+        }
+    for (Vec3f n : {Vec3f{1, 0, 0}, Vec3f{0, 1, 0}}) {
+        const Vec3f x{0.3f, 0.3f, 10};
+        const double exact = point_to_triangle_form_factor(x, n, a, b, c, Sidedness::kOneSided);
+        double fast = 0.0;
+        point_to_triangle_form_factors(std::span<const Vec3f>(&x, 1), n, a, b, c,
+                                       Sidedness::kOneSided, std::span<double>(&fast, 1),
+                                       FarSenders::kFarQuadrature);
+        EXPECT_GT(exact, 0.0);  // the part in front of the tangent plane
+        EXPECT_EQ(std::memcmp(&exact, &fast, sizeof exact), 0) << exact << " exact, " << fast;
+    }
+    // Far and behind (below the one-sided triangle, which faces +z), or far and in front.
+    const Vec3f below{0.3f, 0.3f, -10}, above{0.3f, 0.3f, 10};
+    double value = -1.0;
+    point_to_triangle_form_factors(std::span<const Vec3f>(&below, 1), Vec3f{0, 0, 1}, a, b, c,
+                                   Sidedness::kOneSided, std::span<double>(&value, 1),
+                                   FarSenders::kFarQuadrature);
+    EXPECT_EQ(value, 0.0);
+    point_to_triangle_form_factors(std::span<const Vec3f>(&above, 1), Vec3f{0, 0, -1}, a, b, c,
+                                   Sidedness::kOneSided, std::span<double>(&value, 1),
+                                   FarSenders::kFarQuadrature);
+    EXPECT_NEAR(value, point_to_triangle_form_factor(above, {0, 0, -1}, a, b, c), 1e-3 * value);
 }
 
 // --------------------------------------------------------------------------------------------

@@ -67,11 +67,28 @@ enum class Sidedness { kOneSided, kDoubleSided };
 double point_to_triangle_form_factor(Vec3f point, Vec3f normal, Vec3f a, Vec3f b, Vec3f c,
                                      Sidedness sender = Sidedness::kDoubleSided);
 
-// out[i] = point_to_triangle_form_factor(points[i], normal, a, b, c, sender), bit for bit, with
-// the sender's and the normal's share of the work done once (a link's receiver points).
-// out.size() must equal points.size() (checked).
+// How the point-to-triangle functions below treat a sender far from the point.
+//   kExact: Lambert's formula always (point_to_triangle_form_factor's value, bit for bit).
+//   kFarQuadrature: where the sender's centroid is at least kFarSenderRadii of its radii (the
+//     largest centroid-to-corner distance) from the point and the whole sender is in front of
+//     the point's tangent plane, the point-to-point kernel cos_x cos_y / (pi r^2) integrated
+//     over the sender by the 3-point rule of degree 2 (Strang and Fix; sampling.h):
+//         F = A |h| / (3 pi) * sum_k n . (y_k - x) / |y_k - x|^4,
+//     h the point's height over the sender's plane; Lambert's formula elsewhere. About 3x
+//     cheaper than Lambert's three angles and square roots. Over 9400 random far triangles
+//     (half of them slivers, grazing receivers included) its relative error was at most
+//     0.21%, the mean -0.0001% (FormFactorPoint.FarQuadratureIsWithinItsStatedError; 0.35% at
+//     most with 5 radii). The solver's links and the final gather use it; the analytic cases
+//     use kExact.
+enum class FarSenders { kExact, kFarQuadrature };
+inline constexpr double kFarSenderRadii = 6.0;
+
+// out[i] = point_to_triangle_form_factor(points[i], normal, a, b, c, sender), bit for bit with
+// kExact, with the sender's and the normal's share of the work done once (a link's receiver
+// points). out.size() must equal points.size() (checked).
 void point_to_triangle_form_factors(std::span<const Vec3f> points, Vec3f normal, Vec3f a, Vec3f b,
-                                    Vec3f c, Sidedness sender, std::span<double> out);
+                                    Vec3f c, Sidedness sender, std::span<double> out,
+                                    FarSenders far = FarSenders::kExact);
 
 // A sender triangle with what point_to_triangle_form_factor derives from it computed once, for
 // one point after another at different places (the final gather's senders).
@@ -79,13 +96,16 @@ struct PreparedTriangle {
     std::array<Vec3d, 3> corners{};
     Vec3d normal{};          // unit front normal (zero for a zero-area triangle)
     double magnitude = 0.0;  // the largest |coordinate| of the corners
+    double area = 0.0;       // m^2
+    double radius2 = 0.0;    // the largest squared centroid-to-corner distance, m^2
 };
 PreparedTriangle prepare_triangle(Vec3f a, Vec3f b, Vec3f c);
 
-// point_to_triangle_form_factor(point, normal, a, b, c, sender), bit for bit, for `sender_triangle`
-// = prepare_triangle(a, b, c) and `unit_normal` = normalize(to_double(normal)).
+// point_to_triangle_form_factor(point, normal, a, b, c, sender), bit for bit with kExact, for
+// `sender_triangle` = prepare_triangle(a, b, c) and `unit_normal` = normalize(to_double(normal)).
 double point_to_triangle_form_factor(Vec3d point, Vec3d unit_normal,
-                                     const PreparedTriangle& sender_triangle, Sidedness sender);
+                                     const PreparedTriangle& sender_triangle, Sidedness sender,
+                                     FarSenders far = FarSenders::kExact);
 
 // The same for a convex planar polygon of 3 or more vertices, counter-clockwise about its front
 // normal (Newell's normal of the vertices). Used for closed forms (a square emitter) and tests.
