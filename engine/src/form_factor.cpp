@@ -177,6 +177,21 @@ double polygon_form_factor(Vec3d p, Vec3d n, const PreparedPolygon& polygon, Sid
     return std::clamp(f, 0.0, 1.0);
 }
 
+// What FarSenders::kFarQuadrature needs of a triangle besides its corners and normal.
+struct FarShape {
+    double area = 0.0;
+    double radius2 = 0.0;  // the largest squared centroid-to-corner distance
+};
+
+FarShape far_shape(const Vec3d* v) {
+    FarShape shape;
+    shape.area = 0.5 * length(cross(v[1] - v[0], v[2] - v[0]));
+    const Vec3d centroid = (v[0] + v[1] + v[2]) * (1.0 / 3.0);
+    for (int i = 0; i < 3; ++i)
+        shape.radius2 = std::max(shape.radius2, dot(v[i] - centroid, v[i] - centroid));
+    return shape;
+}
+
 // FarSenders::kFarQuadrature's rule (form_factor.h): true and `out` set where it applies.
 // v: the corners, pn the unit front normal, n the receiver's unit normal (both non-zero).
 bool far_form_factor(Vec3d x, Vec3d n, const Vec3d* v, Vec3d pn, double area, double radius2,
@@ -226,10 +241,9 @@ PreparedTriangle prepare_triangle(Vec3f a, Vec3f b, Vec3f c) {
     const PreparedPolygon p = prepare_polygon(v.data(), 3, cross(v[1] - v[0], v[2] - v[0]));
     t.normal = p.pn;
     t.magnitude = p.magnitude;
-    t.area = 0.5 * length(cross(v[1] - v[0], v[2] - v[0]));
-    const Vec3d centroid = (v[0] + v[1] + v[2]) * (1.0 / 3.0);
-    for (const Vec3d& corner : v)
-        t.radius2 = std::max(t.radius2, dot(corner - centroid, corner - centroid));
+    const FarShape shape = far_shape(v.data());
+    t.area = shape.area;
+    t.radius2 = shape.radius2;
     return t;
 }
 
@@ -237,7 +251,8 @@ double point_to_triangle_form_factor(Vec3d point, Vec3d unit_normal,
                                      const PreparedTriangle& sender_triangle, Sidedness sender,
                                      FarSenders far) {
     double value = 0.0;
-    if (far == FarSenders::kFarQuadrature && dot(sender_triangle.normal, sender_triangle.normal) > 0.0 &&
+    if (far == FarSenders::kFarQuadrature &&
+        dot(sender_triangle.normal, sender_triangle.normal) > 0.0 &&
         dot(unit_normal, unit_normal) > 0.0 &&
         far_form_factor(point, unit_normal, sender_triangle.corners.data(), sender_triangle.normal,
                         sender_triangle.area, sender_triangle.radius2, sender, value))
@@ -275,18 +290,13 @@ void point_to_triangle_form_factors(std::span<const Vec3f> points, Vec3f normal,
     const Vec3d n = normalize(to_double(normal));
     Vec3d scratch[4];
     double lengths[4];
-    const bool quadrature = far == FarSenders::kFarQuadrature && dot(polygon.pn, polygon.pn) > 0.0 &&
-                            dot(n, n) > 0.0;
-    double area = 0.0, radius2 = 0.0;
-    if (quadrature) {
-        area = 0.5 * length(cross(v[1] - v[0], v[2] - v[0]));
-        const Vec3d centroid = (v[0] + v[1] + v[2]) * (1.0 / 3.0);
-        for (const Vec3d& corner : v)
-            radius2 = std::max(radius2, dot(corner - centroid, corner - centroid));
-    }
+    const bool quadrature =
+        far == FarSenders::kFarQuadrature && dot(polygon.pn, polygon.pn) > 0.0 && dot(n, n) > 0.0;
+    const FarShape shape = quadrature ? far_shape(v) : FarShape{};
     for (size_t i = 0; i < points.size(); ++i) {
         const Vec3d x = to_double(points[i]);
-        if (quadrature && far_form_factor(x, n, v, polygon.pn, area, radius2, sender, out[i]))
+        if (quadrature &&
+            far_form_factor(x, n, v, polygon.pn, shape.area, shape.radius2, sender, out[i]))
             continue;
         out[i] = polygon_form_factor(x, n, polygon, sender, scratch, lengths);
     }

@@ -376,7 +376,8 @@ bool far_configuration(Pcg32& rng, std::array<Vec3f, 3>& corners, Vec3f& point, 
         x = x - centroid;
         radius2 = std::max(radius2, dot(x, x));
     }
-    const Vec3d x = direction() * (-kFarSenderRadii * std::sqrt(radius2) * (1.0 + rng.next_double()));
+    const double distance = kFarSenderRadii * std::sqrt(radius2) * (1.0 + rng.next_double());
+    const Vec3d x = direction() * -distance;
     const Vec3d n = direction();
     for (const Vec3d& corner : v)
         if (!(dot(n, corner - x) > 0.0)) return false;
@@ -385,13 +386,15 @@ bool far_configuration(Pcg32& rng, std::array<Vec3f, 3>& corners, Vec3f& point, 
     point = {float(x.x), float(x.y), float(x.z)};
     normal = {float(n.x), float(n.y), float(n.z)};
     // The float rounding must leave it far and in front.
-    const Vec3d c = (to_double(corners[0]) + to_double(corners[1]) + to_double(corners[2])) * (1.0 / 3.0);
+    const Vec3d c =
+        (to_double(corners[0]) + to_double(corners[1]) + to_double(corners[2])) * (1.0 / 3.0);
     double r2 = 0.0;
     for (Vec3f corner : corners) {
         r2 = std::max(r2, dot(to_double(corner) - c, to_double(corner) - c));
         if (!(dot(to_double(normal), to_double(corner) - to_double(point)) > 0.0)) return false;
     }
-    return dot(c - to_double(point), c - to_double(point)) >= 1.01 * kFarSenderRadii * kFarSenderRadii * r2;
+    const Vec3d to_centroid = c - to_double(point);
+    return dot(to_centroid, to_centroid) >= 1.01 * kFarSenderRadii * kFarSenderRadii * r2;
 }
 
 TEST(FormFactorPoint, FarQuadratureIsWithinItsStatedError) {
