@@ -749,9 +749,30 @@ int run_report(Args& args, int argc, char** argv) {
     // so a round whose values differ from the first's is a bug, and fails the report.
     for (int round = 1; round < o.timing_rounds; ++round) {
         size_t next = 0;
-        const Status differs(StatusCode::kInternal,
-                             "timing round " + std::to_string(round + 1) +
-                                 " gave other values than the first (not deterministic)");
+        // Equal, with NaN equal to NaN (a probe the baked mesh does not reach has no value).
+        auto same = [](const std::vector<Vec3f>& a, const std::vector<Vec3f>& b) {
+            if (a.size() != b.size()) return false;
+            for (size_t i = 0; i < a.size(); ++i)
+                for (int c = 0; c < 3; ++c)
+                    if (!(a[i][c] == b[i][c]) && !(std::isnan(a[i][c]) && std::isnan(b[i][c])))
+                        return false;
+            return true;
+        };
+        // Names the line and its largest relative difference, for the bug report.
+        auto differs = [&](const std::string& line, const std::vector<Vec3f>& first,
+                           const std::vector<Vec3f>& again) {
+            double worst = 0.0;
+            for (size_t i = 0; i < first.size() && i < again.size(); ++i)
+                for (int c = 0; c < 3; ++c) {
+                    const double a = first[i][c], b = again[i][c];
+                    if (a != b)
+                        worst = std::max(worst, std::abs(a - b) / std::max(std::abs(a), 1e-30));
+                }
+            return failed(Status(StatusCode::kInternal,
+                                 "timing round " + std::to_string(round + 1) + " gave other values "
+                                 "than the first for " + line + " (largest relative difference " +
+                                 number(worst) + "; not deterministic)"));
+        };
         for (const Method* method : methods)
             for (double eps : o.eps_list) {
                 const bool as_baked = method->name == kProductLine;
@@ -760,11 +781,15 @@ int run_report(Args& args, int argc, char** argv) {
                 if (!b) return failed(b.status());
                 if (bar.progress().cancelled()) return interrupted();
                 Row& row = rows[next++];
-                if (b->probe_values != row.values) return failed(differs);
+                if (!same(b->probe_values, row.values))
+                    return differs(row.method + " at eps " + number(eps), row.values,
+                                   b->probe_values);
                 row.seconds = std::min(row.seconds, b->seconds);
                 if (as_baked) {
                     Row& baked = rows[next++];
-                    if (b->baked_values != baked.values) return failed(differs);
+                    if (!same(b->baked_values, baked.values))
+                        return differs(baked.method + " at eps " + number(eps), baked.values,
+                                       b->baked_values);
                     baked.seconds = std::min(baked.seconds, b->baked_seconds);
                 }
             }
@@ -773,8 +798,9 @@ int run_report(Args& args, int argc, char** argv) {
             if (!r) return failed(r.status());
             if (bar.progress().cancelled()) return interrupted();
             Row& row = reference_rows[k];
-            for (size_t i = 0; i < r->values.size(); ++i)
-                if (!(r->values[i].irradiance == row.values[i])) return failed(differs);
+            std::vector<Vec3f> again;
+            for (const ReferenceValue& v : r->values) again.push_back(v.irradiance);
+            if (!same(again, row.values)) return differs(row.method, row.values, again);
             row.seconds = std::min(row.seconds, r->stats.seconds);
         }
     }
