@@ -13,6 +13,7 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -293,6 +294,26 @@ std::string number(double x) {
     char text[32];
     std::snprintf(text, sizeof text, "%.6g", x);
     return text;
+}
+
+// Equal, NaN equal to NaN (a probe the baked mesh does not reach has no value).
+bool same_values(const std::vector<Vec3f>& a, const std::vector<Vec3f>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+            if (!(a[i][c] == b[i][c]) && !(std::isnan(a[i][c]) && std::isnan(b[i][c])))
+                return false;
+    return true;
+}
+
+double largest_relative_difference(const std::vector<Vec3f>& a, const std::vector<Vec3f>& b) {
+    double worst = 0.0;
+    for (size_t i = 0; i < a.size() && i < b.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+            if (a[i][c] != b[i][c])
+                worst = std::max(worst, std::abs(double(a[i][c]) - b[i][c]) /
+                                            std::max(std::abs(double(a[i][c])), 1e-30));
+    return worst;
 }
 
 std::string csv_text(const std::vector<Row>& rows) {
@@ -688,120 +709,99 @@ int run_report(Args& args, int argc, char** argv) {
         }
         methods.push_back(&method);
     }
-    for (const Method* method : methods)
-        for (double eps : o.eps_list) {
-            // The product's line also reads the probes off its baked output mesh.
-            const bool as_baked = method->name == kProductLine;
-            Expected<Bake> b = bake(scene, two_sided, light->sky, eps, *method, as_baked, probes,
-                                    place, bar.progress());
-            if (!b) return failed(b.status());
-            if (bar.progress().cancelled()) return interrupted();
-            Row row;
-            row.method = method->name;
-            row.eps = eps;
-            row.seconds = b->seconds;
-            row.links = (long long)b->stats.links;
-            row.elements = (long long)b->stats.elements;
-            row.rays = b->stats.shadow_rays + b->stats.direct_rays + b->gather_rays;
-            row.peak_mb = peak_rss_mb();
-            row.sweeps = (long long)b->stats.sweeps;
-            row.values = std::move(b->probe_values);
-            if (as_baked) {
-                Row baked = row;
-                baked.method = kBakedLine;
-                baked.seconds = b->baked_seconds;
-                baked.rays = b->stats.shadow_rays + b->stats.direct_rays;
-                baked.values = std::move(b->baked_values);
-                rows.push_back(std::move(row));
-                rows.push_back(std::move(baked));
-                continue;
-            }
-            rows.push_back(std::move(row));
-        }
-
-    // ---- the reference, and its own curve at fewer paths (another seed, the same probes)
-    Expected<PathTracer> tracer = PathTracer::create(scene, light->sky);
-    if (!tracer) return failed(tracer.status());
-    std::vector<Row> reference_rows;
-    // Powers of 4 up to a quarter of the reference (closer ones are too close to judge).
+    // ---- the reference's own curve at fewer paths (another seed, the same probes): powers of
+    // 4 up to a quarter of the reference (closer ones are too close to judge). The tracer is
+    // made after the first round's bakes, so that their peak memory leaves its scene out.
+    std::optional<PathTracer> tracer;
     std::vector<int> curve_spp;
     for (int spp = 16; 4LL * spp <= o.reference_spp; spp *= 4) curve_spp.push_back(spp);
-    auto trace_curve_point = [&](int spp) {
-        ReferenceSettings settings;
-        settings.samples_per_probe = spp;
-        settings.seed = o.seed + 1;
-        return tracer->trace(probes, settings, &bar.progress());
-    };
-    for (int spp : curve_spp) {
-        Expected<ReferenceResult> r = trace_curve_point(spp);
-        if (!r) return failed(r.status());
-        Row row;
-        row.method = "reference_spp_" + std::to_string(spp);
-        row.seconds = r->stats.seconds;
-        row.rays = r->stats.rays;
-        row.peak_mb = peak_rss_mb();
-        for (const ReferenceValue& v : r->values) row.values.push_back(v.irradiance);
-        reference_rows.push_back(std::move(row));
-    }
 
-    // ---- later timing rounds (--timing-rounds): the same bakes and curve points again, in the
-    // same order, each row keeping its fastest time. Bakes and the reference are deterministic,
-    // so a round whose values differ from the first's is a bug, and fails the report.
-    for (int round = 1; round < o.timing_rounds; ++round) {
-        size_t next = 0;
-        // Equal, with NaN equal to NaN (a probe the baked mesh does not reach has no value).
-        auto same = [](const std::vector<Vec3f>& a, const std::vector<Vec3f>& b) {
-            if (a.size() != b.size()) return false;
-            for (size_t i = 0; i < a.size(); ++i)
-                for (int c = 0; c < 3; ++c)
-                    if (!(a[i][c] == b[i][c]) && !(std::isnan(a[i][c]) && std::isnan(b[i][c])))
-                        return false;
-            return true;
-        };
-        // Names the line and its largest relative difference, for the bug report.
-        auto differs = [&](const std::string& line, const std::vector<Vec3f>& first,
-                           const std::vector<Vec3f>& again) {
-            double worst = 0.0;
-            for (size_t i = 0; i < first.size() && i < again.size(); ++i)
-                for (int c = 0; c < 3; ++c) {
-                    const double a = first[i][c], b = again[i][c];
-                    if (a != b)
-                        worst = std::max(worst, std::abs(a - b) / std::max(std::abs(a), 1e-30));
-                }
-            return failed(Status(StatusCode::kInternal,
-                                 "timing round " + std::to_string(round + 1) + " gave other values "
-                                 "than the first for " + line + " (largest relative difference " +
-                                 number(worst) + "; not deterministic)"));
+    // ---- every bake, then every curve point, in rounds (--timing-rounds). The first round makes
+    // the rows; each later one runs the same list again, in the same order, and keeps each
+    // row's fastest time. Bakes and the reference are deterministic, so a later round whose
+    // values differ from the first's is a bug, and fails the report.
+    std::vector<Row> reference_rows;
+    for (int round = 0; round < o.timing_rounds; ++round) {
+        size_t next_row = 0;
+        // Row `next_row` again: the same values, the faster time.
+        auto again = [&](std::vector<Row>& list, const std::vector<Vec3f>& values,
+                         double seconds) -> Status {
+            Row& row = list[next_row++];
+            if (!same_values(row.values, values))
+                return Status(StatusCode::kInternal,
+                              "timing round " + std::to_string(round + 1) +
+                                  " gave other values than the first for " + row.method +
+                                  (row.eps < 0 ? std::string() : " at eps " + number(row.eps)) +
+                                  " (largest relative difference " +
+                                  number(largest_relative_difference(row.values, values)) +
+                                  "; not deterministic)");
+            row.seconds = std::min(row.seconds, seconds);
+            return Status::ok();
         };
         for (const Method* method : methods)
             for (double eps : o.eps_list) {
+                // The product's line also reads the probes off its baked output mesh.
                 const bool as_baked = method->name == kProductLine;
                 Expected<Bake> b = bake(scene, two_sided, light->sky, eps, *method, as_baked,
                                         probes, place, bar.progress());
                 if (!b) return failed(b.status());
                 if (bar.progress().cancelled()) return interrupted();
-                Row& row = rows[next++];
-                if (!same(b->probe_values, row.values))
-                    return differs(row.method + " at eps " + number(eps), row.values,
-                                   b->probe_values);
-                row.seconds = std::min(row.seconds, b->seconds);
-                if (as_baked) {
-                    Row& baked = rows[next++];
-                    if (!same(b->baked_values, baked.values))
-                        return differs(baked.method + " at eps " + number(eps), baked.values,
-                                       b->baked_values);
-                    baked.seconds = std::min(baked.seconds, b->baked_seconds);
+                if (round > 0) {
+                    if (Status s = again(rows, b->probe_values, b->seconds); !s) return failed(s);
+                    if (as_baked)
+                        if (Status s = again(rows, b->baked_values, b->baked_seconds); !s)
+                            return failed(s);
+                    continue;
                 }
+                Row row;
+                row.method = method->name;
+                row.eps = eps;
+                row.seconds = b->seconds;
+                row.links = (long long)b->stats.links;
+                row.elements = (long long)b->stats.elements;
+                row.rays = b->stats.shadow_rays + b->stats.direct_rays + b->gather_rays;
+                row.peak_mb = peak_rss_mb();
+                row.sweeps = (long long)b->stats.sweeps;
+                row.values = std::move(b->probe_values);
+                if (as_baked) {
+                    Row baked = row;
+                    baked.method = kBakedLine;
+                    baked.seconds = b->baked_seconds;
+                    baked.rays = b->stats.shadow_rays + b->stats.direct_rays;
+                    baked.values = std::move(b->baked_values);
+                    rows.push_back(std::move(row));
+                    rows.push_back(std::move(baked));
+                    continue;
+                }
+                rows.push_back(std::move(row));
             }
-        for (size_t k = 0; k < curve_spp.size(); ++k) {
-            Expected<ReferenceResult> r = trace_curve_point(curve_spp[k]);
+        if (!tracer) {
+            Expected<PathTracer> created = PathTracer::create(scene, light->sky);
+            if (!created) return failed(created.status());
+            tracer.emplace(std::move(*created));
+        }
+        next_row = 0;
+        for (int spp : curve_spp) {
+            ReferenceSettings settings;
+            settings.samples_per_probe = spp;
+            settings.seed = o.seed + 1;
+            Expected<ReferenceResult> r = tracer->trace(probes, settings, &bar.progress());
             if (!r) return failed(r.status());
             if (bar.progress().cancelled()) return interrupted();
-            Row& row = reference_rows[k];
-            std::vector<Vec3f> again;
-            for (const ReferenceValue& v : r->values) again.push_back(v.irradiance);
-            if (!same(again, row.values)) return differs(row.method, row.values, again);
-            row.seconds = std::min(row.seconds, r->stats.seconds);
+            std::vector<Vec3f> values;
+            for (const ReferenceValue& v : r->values) values.push_back(v.irradiance);
+            if (round > 0) {
+                if (Status s = again(reference_rows, values, r->stats.seconds); !s)
+                    return failed(s);
+                continue;
+            }
+            Row row;
+            row.method = "reference_spp_" + std::to_string(spp);
+            row.seconds = r->stats.seconds;
+            row.rays = r->stats.rays;
+            row.peak_mb = peak_rss_mb();
+            row.values = std::move(values);
+            reference_rows.push_back(std::move(row));
         }
     }
     ReferenceSettings settings;
