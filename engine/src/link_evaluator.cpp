@@ -10,6 +10,9 @@ namespace {
 // Segments between the surfaces of a cluster link (paper 3.2: a handful of rays estimates the
 // transmittance between two clusters).
 constexpr size_t kClusterSegments = 16;
+// Per-pair scratch arrays on the stack for the usual patterns (4 and 16 points), on the heap
+// beyond.
+constexpr size_t kOnStack = 64;
 
 std::vector<std::array<double, 2>> square_coordinates(const std::vector<TriangleSample>& pattern) {
     std::vector<std::array<double, 2>> out;
@@ -149,8 +152,6 @@ void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
     const Vec3f n = elements_.normal(r);
     const Triangle receiver{rc[0], rc[1], rc[2]}, sender{sc[0], sc[1], sc[2]};
     const std::vector<TriangleSample>& pattern = *work.pattern;
-    // The points on the stack for the usual patterns (4 and 16), on the heap beyond.
-    constexpr size_t kOnStack = 64;
     std::array<Vec3f, kOnStack> stack_points;
     std::vector<Vec3f> heap_points(pattern.size() > kOnStack ? pattern.size() : 0);
     Vec3f* points = pattern.size() > kOnStack ? heap_points.data() : stack_points.data();
@@ -173,17 +174,28 @@ void LinkEvaluator::surface_segments(uint32_t r, uint32_t s, PairWork& work,
     }
     // One segment from each regular point one of whose dense children sees the sender, in the
     // order of the regular pattern.
-    std::array<uint8_t, kOnStack> stack_traced{};
-    std::vector<uint8_t> heap_traced(pattern_.size() > kOnStack ? pattern_.size() : 0, 0);
-    uint8_t* traced = pattern_.size() > kOnStack ? heap_traced.data() : stack_traced.data();
-    for (size_t i = 0; i < pattern.size(); ++i)
-        if (kernels[first + i] > 0.0) traced[dense_parent_[i]] = 1;
+    std::array<int32_t, kOnStack> stack_slot;
+    std::vector<int32_t> heap_slot(pattern_.size() > kOnStack ? pattern_.size() : 0);
+    int32_t* slot = pattern_.size() > kOnStack ? heap_slot.data() : stack_slot.data();
+    shared_segment_slots(kernels.data() + first, slot);
     for (size_t j = 0; j < pattern_.size(); ++j)
-        if (traced[j]) {
+        if (slot[j] >= 0) {
             const TriangleSample& w = pattern_[j];
             segments.push_back({receiver.point(w.w0, w.w1, w.w2), sender.point(w.w0, w.w1, w.w2),
                                 elements_.triangle(r), elements_.triangle(s)});
         }
+}
+
+// With shared segments: for each point of pattern_, the index of its segment among the pair's
+// (surface_segments makes them in the order of pattern_), or -1 when none of its dense children
+// sees the sender, so that it has none. `kernels` are the pair's, at the dense pattern.
+void LinkEvaluator::shared_segment_slots(const double* kernels, int32_t* slot) const {
+    std::fill(slot, slot + pattern_.size(), -1);
+    for (size_t k = 0; k < dense_pattern_.size(); ++k)
+        if (kernels[k] > 0.0) slot[dense_parent_[k]] = 0;
+    int32_t next = 0;
+    for (size_t j = 0; j < pattern_.size(); ++j)
+        if (slot[j] == 0) slot[j] = next++;
 }
 
 // F_rs: the kernel averaged over the receiver's points, each times its point's visibility.
@@ -193,24 +205,15 @@ Link LinkEvaluator::surface_link(uint32_t s, const PairWork& work, std::span<con
     double sum = 0.0, lo = INFINITY, hi = 0.0;
     size_t traced = 0;
     bool all_visible = true;
-    // With shared segments: each regular point's segment index, in the order they were made.
-    constexpr size_t kOnStack = 64;
-    std::array<int32_t, kOnStack> stack_segment;  // filled below only when used
-    std::vector<int32_t> heap_segment(pattern_.size() > kOnStack ? pattern_.size() : 0);
-    int32_t* segment_of = pattern_.size() > kOnStack ? heap_segment.data() : stack_segment.data();
-    if (work.shared_segments) {
-        std::fill(segment_of, segment_of + pattern_.size(), -1);
-        for (size_t k = 0; k < pattern.size(); ++k)
-            if (kernels[work.first_kernel + k] > 0.0) segment_of[dense_parent_[k]] = 0;
-        int32_t next = 0;
-        for (size_t j = 0; j < pattern_.size(); ++j)
-            if (segment_of[j] == 0) segment_of[j] = next++;
-    }
+    std::array<int32_t, kOnStack> stack_slot;  // filled below only when used
+    std::vector<int32_t> heap_slot(pattern_.size() > kOnStack ? pattern_.size() : 0);
+    int32_t* slot = pattern_.size() > kOnStack ? heap_slot.data() : stack_slot.data();
+    if (work.shared_segments) shared_segment_slots(kernels.data() + work.first_kernel, slot);
     for (size_t k = 0; k < pattern.size(); ++k) {
         const double kernel = kernels[work.first_kernel + k];
         double value = 0.0;
         if (kernel > 0.0) {
-            const bool seen = work.shared_segments ? visible[size_t(segment_of[dense_parent_[k]])]
+            const bool seen = work.shared_segments ? visible[size_t(slot[dense_parent_[k]])]
                                                    : visible[traced++];
             if (seen) value = kernel;
             else all_visible = false;

@@ -76,6 +76,7 @@ private:
                           std::vector<ShadowSegment>& segments) const;
     void surface_points(uint32_t e, size_t count, std::array<double, 2> shift,
                         std::vector<SurfacePoint>& out) const;
+    void shared_segment_slots(const double* kernels, int32_t* slot) const;
     Link surface_link(uint32_t s, const PairWork& work, std::span<const double> kernels,
                       std::span<const uint8_t> visible) const;
     Link cluster_link(uint32_t r, uint32_t s, std::span<const uint8_t> visible) const;

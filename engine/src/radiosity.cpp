@@ -484,9 +484,11 @@ private:
             candidates.assign(links_[r].begin() + kept[r], links_[r].end());
             links_[r].resize(kept[r]);
             // keep_or_split may grow links_, so links_[r] is looked up again for every link.
+            // The candidates are the links the oracle wanted split above, and nothing it reads
+            // changes here (new elements only), unless the time limit has run out since.
             for (const Link& l : candidates) {
                 if (poll_cancelled()) return split;
-                split += keep_or_split(r, l, wants_refinement(r, l), pairs);
+                split += keep_or_split(r, l, !cut_short_, pairs);
             }
         }
         return split + refine_pairs(std::move(pairs));
