@@ -468,6 +468,65 @@ private:
     std::unordered_map<VertexKey, uint32_t, VertexKeyHash> ids_;
 };
 
+// Step 4b. Where the light jumps between the leaves around a vertex (the outline of a lamp
+// hanging just below a ceiling, a contact shadow), one shared vertex blurs the jump over every
+// triangle that touches it, and the L2 fit overshoots beside it (a probe on the ceiling 2 cm
+// from the Cornell box's lamp read 4.9 times the reference). Such a vertex is split into copies at the same position,
+// one per group of its triangles whose values are alike: sorted by the value's largest
+// channel, a group ends where the next value is more than kJumpRatio times the last and more
+// than the floor above it. The copies share the position bit for bit, so the mesh stays
+// watertight; only the values are discontinuous there. Measured on the Cornell box of
+// ../shared (report's 300 probes read off the refined mesh against a 65536-path reference, eps
+// 0.05 / 0.01): without splits 20.7% / 27.1% RMS; ratio 1.5: 12.8% / 8.8%; 2: 13.3% / 9.5%; 3:
+// 13.5% / 9.2%; 5: 19.0% / 24.3%. At 1.5 the element outlines of the boxes' contact shadows show as
+// teeth in the preview; at 3 they do not.
+constexpr float kJumpRatio = 3.0f;
+// The floor, relative to the area-weighted mean of the leaves' values: differences among dark
+// leaves below it are noise, not edges.
+constexpr float kJumpFloor = 0.05f;
+
+float mean_leaf_value(const ElementHierarchy& elements, std::span<const Vec3f> values) {
+    double sum = 0, area = 0;
+    for (uint32_t e = 0; e < elements.size(); ++e)
+        if (elements.is_surface(e) && elements.child_count(e) == 0) {
+            sum += double(elements.area(e)) * max_component(values[e]);
+            area += elements.area(e);
+        }
+    return area > 0 ? float(sum / area) : 0.0f;
+}
+
+// Splits the vertices of `out` at jumps of the leaf values (step 4b); returns the copies made.
+size_t split_vertices_at_jumps(RefinedObject& out, std::span<const Vec3f> values, float floor) {
+    const size_t n = out.vertices.size();
+    std::vector<uint32_t> first(n + 1, 0);
+    for (const auto& tri : out.triangles)
+        for (uint32_t v : tri) ++first[v + 1];
+    for (size_t v = 0; v < n; ++v) first[v + 1] += first[v];
+    std::vector<uint32_t> corner(first.back());  // triangle * 3 + corner slot
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    for (uint32_t t = 0; t < out.triangles.size(); ++t)
+        for (uint32_t k = 0; k < 3; ++k) corner[fill[out.triangles[t][k]]++] = t * 3 + k;
+    size_t copies = 0;
+    std::vector<std::pair<float, uint32_t>> around;
+    for (uint32_t v = 0; v < n; ++v) {
+        around.clear();
+        for (uint32_t i = first[v]; i < first[v + 1]; ++i)
+            around.push_back({max_component(values[out.element[corner[i] / 3]]), corner[i]});
+        std::sort(around.begin(), around.end());
+        uint32_t id = v;
+        for (size_t i = 1; i < around.size(); ++i) {
+            const float lo = around[i - 1].first, hi = around[i].first;
+            if (hi - lo > floor && hi > kJumpRatio * lo) {
+                id = uint32_t(out.vertices.size());
+                out.vertices.push_back(out.vertices[v]);
+                ++copies;
+            }
+            if (id != v) out.triangles[around[i].second / 3][around[i].second % 3] = id;
+        }
+    }
+    return copies;
+}
+
 }  // namespace
 
 uint32_t RefinedVertex::nearest_source() const {
@@ -509,6 +568,7 @@ Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const ElementHierar
         return invalid("scene: per-triangle arrays of different sizes");
     RefinedMesh mesh;
     mesh.objects.resize(scene.objects.size());
+    const float jump_floor = kJumpFloor * mean_leaf_value(elements, irradiance);
     for (size_t o = 0; o < scene.objects.size(); ++o) {
         const SceneObject& obj = scene.objects[o];
         if (uint64_t(obj.first_triangle) + obj.triangle_count > scene.triangle_count())
@@ -519,6 +579,8 @@ Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const ElementHierar
         RefinedObject& out = mesh.objects[o];
         if (Status s = refiner.triangulate(&out, &mesh.anchored_leaves); !s) return s;
         if (out.triangles.empty()) continue;
+        if (out.subdivided)
+            mesh.split_vertices += split_vertices_at_jumps(out, irradiance, jump_floor);
 
         // Step 5: leaf values are constant over each output triangle.
         std::vector<std::array<Vec3f, 3>> corners(out.triangles.size());

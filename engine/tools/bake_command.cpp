@@ -455,7 +455,8 @@ int run_bake(Args& args) {
         export_why = "--mesh refined: " + std::to_string(refined->triangle_count()) +
                      " triangles (crack-free: " + std::to_string(refined->balance_splits) +
                      " balance splits, " + std::to_string(refined->anchored_leaves) +
-                     " anchored leaves)";
+                     " anchored leaves; " + std::to_string(refined->split_vertices) +
+                     " vertices split where the light jumps)";
         if (!o.preview.empty() || !o.preview_exr.empty()) {
             RefinedWorldScene world = refined_world_scene(scene, *refined);
             preview_corners = radiance_corners(world.scene, world.irradiance);

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <memory>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -355,6 +356,67 @@ TEST(RefinedMesh, ObjectsAreIndependent) {
     EXPECT_FALSE(m->objects[1].subdivided);
     EXPECT_EQ(m->objects[1].triangles.size(), 2u);
     EXPECT_EQ(m->triangle_count(), m->objects[0].triangles.size() + 2);
+}
+
+// The unit square's two triangles each split once, their leaves at h0 and h1; with `bright`, a
+// second square beside it at H = 1 (unsplit), which raises the mean the jump floor scales with.
+Expected<RefinedMesh> two_valued_square(Bake& k, float h0, float h1, bool bright = false) {
+    add_square(k.scene);
+    if (bright)
+        add_mesh(k.scene, {{0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}}, {{0, 1, 2}, {0, 2, 3}});
+    k.build();
+    subdivide_uniform(*k.elements, k.root(0), 1);
+    subdivide_uniform(*k.elements, k.root(1), 1);
+    std::vector<Vec3f> h = constant_values(*k.elements, Vec3f(1.0f));
+    for (uint32_t e = 0; e < h.size(); ++e)
+        if (k.elements->is_surface(e) && k.elements->triangle(e) < 2)
+            h[e] = Vec3f(k.elements->triangle(e) == 0 ? h0 : h1);
+    return k.refine(h);
+}
+
+TEST(RefinedMesh, JumpsOfLightSplitTheVerticesBetweenThem) {
+    // H = 10 on one triangle, 1 on the other: the diagonal's 3 vertices (its ends and its
+    // midpoint) get a copy each, and every corner shows its own triangle's value exactly,
+    // where shared vertices would blur the two (and the fit overshoot beside them).
+    Bake k;
+    Expected<RefinedMesh> m = two_valued_square(k, 10.0f, 1.0f);
+    ASSERT_TRUE(m) << m.status().to_string();
+    const RefinedObject& o = m->objects[0];
+    EXPECT_EQ(m->split_vertices, 3u);
+    EXPECT_EQ(o.vertices.size(), 9u + 3u);
+    for (size_t t = 0; t < o.triangles.size(); ++t) {
+        const float want = o.source_triangle[t] == 0 ? 10.0f : 1.0f;
+        for (uint32_t v : o.triangles[t]) EXPECT_NEAR(o.irradiance[v].x, want, 1e-4f * want);
+    }
+    // The copies sit exactly on their originals: 9 distinct positions, no crack.
+    std::map<std::tuple<float, float, float>, int> positions;
+    for (const RefinedVertex& v : o.vertices) ++positions[{v.position.x, v.position.y, v.position.z}];
+    EXPECT_EQ(positions.size(), 9u);
+    expect_no_t_vertices(o);
+    expect_geometry(k.scene, k.scene.objects[0], o);
+}
+
+TEST(RefinedMesh, GentleChangesAndDarkNoiseKeepTheVerticesShared) {
+    {  // a factor of 2 is a gradient, not a jump (kJumpRatio 3)
+        Bake k;
+        Expected<RefinedMesh> m = two_valued_square(k, 2.0f, 1.0f);
+        ASSERT_TRUE(m) << m.status().to_string();
+        EXPECT_EQ(m->split_vertices, 0u);
+        EXPECT_EQ(m->objects[0].vertices.size(), 9u);
+    }
+    {  // 0 against 0.02 is a jump on a square alone ...
+        Bake k;
+        Expected<RefinedMesh> m = two_valued_square(k, 0.02f, 0.0f);
+        ASSERT_TRUE(m) << m.status().to_string();
+        EXPECT_EQ(m->split_vertices, 3u);
+    }
+    {  // ... but noise beside a square at 1: below 5% of the mean (0.025)
+        Bake k;
+        Expected<RefinedMesh> m = two_valued_square(k, 0.02f, 0.0f, true);
+        ASSERT_TRUE(m) << m.status().to_string();
+        EXPECT_EQ(m->split_vertices, 0u);
+        EXPECT_EQ(m->objects[0].vertices.size(), 9u);
+    }
 }
 
 TEST(RefinedMesh, FitKeepsTheIntegralOfAPiecewiseConstantField) {

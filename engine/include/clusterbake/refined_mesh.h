@@ -23,6 +23,10 @@
 //      any other vertex belongs to one input triangle. Each vertex is a dyadic combination of at
 //      most three source vertices, so any vertex attribute (position in the mesh's local space,
 //      normal, UV) is the same combination of the source attributes.
+//      Except where the light jumps: a vertex whose triangles' leaf values fall apart into
+//      groups (each more than 3 times the last, refined_mesh.cpp says how it was chosen) gets
+//      one copy per group, at the same position, so the jump stays sharp instead of being
+//      blurred over its triangles and overshot by the fit (objects that were subdivided only).
 //   5. Values: the L2 fit (fit_vertex_values, gltf_export.h) of the leaf values, constant per
 //      leaf, onto the piecewise-linear basis of the new vertices, with world-space areas.
 //
@@ -86,6 +90,7 @@ struct RefinedMesh {
     std::vector<RefinedObject> objects;  // one per Scene object, in order
     size_t balance_splits = 0;   // leaves split by the balance (step 2)
     size_t anchored_leaves = 0;  // leaves triangulated around hanging midpoints (step 3)
+    size_t split_vertices = 0;   // vertex copies where the light jumps (step 4)
     FitStats fit;                // the worst over the objects and quantities
 
     size_t triangle_count() const;
