@@ -36,7 +36,7 @@ constexpr double kMaxClusterFormFactor = 0.03;
 constexpr double kMinReceiverWeight = 0.25;
 // The energy normalisation (see radiosity.h) raises an enclosed leaf's gathered irradiance by
 // at most this factor; beyond it the links are too far off for a rescale to be trusted.
-constexpr float kMaxNormalisation = 1.5f;
+constexpr double kMaxNormalisation = 1.5;
 // Sharp changes below the minimum element area (radiosity.h, "Sharp changes"). A leaf's
 // siblings differ sharply when their B spans more than kSharpRelative of the largest and more
 // than kSharpAbsolute times the refinement threshold; a leaf straddles a near contact when
@@ -124,8 +124,8 @@ private:
         direct_.assign(n, Vec3f{});
         direct_spread_.assign(n, 0.0f);
         enclosed_.assign(n, 0);
-        normaliser_.assign(n, 1.0f);
-        inherited_normaliser_.assign(n, 1.0f);
+        normaliser_.assign(n, 1.0);
+        inherited_normaliser_.assign(n, 1.0);
         near_contact_.assign(n, kUnknown);
         lit_.assign(n, 0);
         links_.assign(n, {});
@@ -610,24 +610,25 @@ private:
         const bool leaf = elements_.child_count(e) == 0;
         if (take_pending && leaf)
             for (const PendingLight& light : pending) h += received(light, x, n);
-        const Vec3f inherited = h;  // at a leaf: all that its ancestors' links bring
+        // At a leaf, its own links' light is summed apart from what its ancestors' links
+        // bring, so that the two normalisation factors apply without cancellation.
+        Vec3f own{};
         for (const SweepLinks::Entry& l : sweep_links_.surface_senders(e))
-            h += b[l.sender] * l.coefficient;
+            own += b[l.sender] * l.coefficient;
         for (const SweepLinks::Entry& l : sweep_links_.cluster_senders(e)) {
             const Vec3f source = elements_.centroid(l.sender);
-            h += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
-                          x, n);
+            own += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
+                            x, n);
         }
         if (leaf) {
             if (pass == Pass::kCoverage) {
-                coverage_[e] = h.x;
-                inherited_coverage_[e] = inherited.x;
+                own_coverage_[e] = own.x;
+                inherited_coverage_[e] = h.x;
                 return 0.0;
             }
-            const float k_own = normaliser_[e], k_inherited = inherited_normaliser_[e];
-            const Vec3f gathered = k_own == k_inherited
-                                       ? h * k_own  // one factor: no rounding of a split sum
-                                       : (h - inherited) * k_own + inherited * k_inherited;
+            const double k_own = normaliser_[e], k_inherited = inherited_normaliser_[e];
+            const Vec3d g = to_double(own) * k_own + to_double(h) * k_inherited;
+            const Vec3f gathered{float(g.x), float(g.y), float(g.z)};
             const Vec3f total = gathered + direct_[e];
             const Vec3f bn = emission(e) + reflectance(e) * total;
             const Vec3f change = bn - radiosity_[e];
@@ -638,6 +639,7 @@ private:
             irradiance_[e] = total;
             return double(max_component(max(change, -change)));
         }
+        h += own;
         double change = 0.0;
         for (uint32_t k = 0; k < 4; ++k)
             change = std::max(change,
@@ -652,7 +654,7 @@ private:
     // inherits from its ancestors.
     void normalise() {
         unit_.assign(elements_.size(), Vec3f(1.0f));
-        coverage_.assign(elements_.size(), 0.0f);
+        own_coverage_.assign(elements_.size(), 0.0f);
         inherited_coverage_.assign(elements_.size(), 0.0f);
         row_sum_.assign(elements_.size(), 0.0f);
         sweep(Pass::kCoverage);
@@ -662,34 +664,40 @@ private:
         size_t enclosed = 0;
         for (uint32_t e = 0; e < elements_.size(); ++e) {
             if (!is_leaf_surface(e)) continue;
-            const float c = coverage_[e];
-            const float inherited = std::min(inherited_coverage_[e], c);
-            const float own = c - inherited;
-            float k_own = 1.0f, k_inherited = 1.0f;
+            const double own = own_coverage_[e], inherited = inherited_coverage_[e];
+            const double c = own + inherited;
+            double k_own = 1.0, k_inherited = 1.0;
             if (c > 0.0f) {
                 // Over-coverage is always removed in full (a leaf gathering more than its
-                // hemisphere is what lets a stiff or coarsely linked scene diverge): from the
-                // inherited links first, which are coarser than the leaf's own, or from all
-                // alike. An enclosed leaf's under-coverage is made up by at most
-                // kMaxNormalisation.
+                // hemisphere is what lets a stiff or coarsely linked scene diverge), and an
+                // enclosed leaf's under-coverage made up by at most kMaxNormalisation: either
+                // from the inherited links first, which are coarser than the leaf's own, or
+                // from all alike.
                 if (c > 1.0f) {
                     if (!inherited_first) {
-                        k_own = k_inherited = 1.0f / c;
-                    } else if (own >= 1.0f) {
-                        k_own = 1.0f / own;
-                        k_inherited = 0.0f;
+                        k_own = k_inherited = 1.0 / c;
+                    } else if (own >= 1.0) {
+                        k_own = 1.0 / own;
+                        k_inherited = 0.0;
                     } else {
-                        k_inherited = (1.0f - own) / inherited;
+                        k_inherited = (1.0 - own) / inherited;
                     }
                 } else if (enclosed_[e]) {
-                    k_own = k_inherited = std::min(1.0f / c, kMaxNormalisation);
+                    if (!inherited_first || inherited == 0.0) {
+                        k_own = k_inherited = std::min(1.0 / c, kMaxNormalisation);
+                    } else {
+                        k_inherited = std::min((1.0 - own) / inherited, kMaxNormalisation);
+                        const double rest = 1.0 - k_inherited * inherited;
+                        if (rest > own && own > 0.0)
+                            k_own = std::min(rest / own, kMaxNormalisation);
+                    }
                 }
                 if (enclosed_[e]) ++enclosed;
             }
             normaliser_[e] = k_own;
             inherited_normaliser_[e] = k_inherited;
-            const float k = c > 0.0f ? (k_own * own + k_inherited * inherited) / c : 1.0f;
-            row_sum_[e] = std::min(1.0f, k * c);
+            const float k = c > 0.0 ? float((k_own * own + k_inherited * inherited) / c) : 1.0f;
+            row_sum_[e] = float(std::min(1.0, k * c));
             lo = std::min(lo, k);
             hi = std::max(hi, k);
         }
@@ -849,9 +857,9 @@ private:
     std::vector<float> direct_spread_;      // leaves: its spread over the element
     std::vector<uint8_t> enclosed_;         // leaves: no escape direction found
     std::vector<uint8_t> lit_;              // leaves: direct_ computed
-    std::vector<float> normaliser_;         // leaves: the energy normalisation of own links
-    std::vector<float> inherited_normaliser_;  // leaves: that of the ancestors' links
-    std::vector<float> coverage_;           // leaves: the last coverage pass, all links
+    std::vector<double> normaliser_;         // leaves: the energy normalisation of own links
+    std::vector<double> inherited_normaliser_;  // leaves: that of the ancestors' links
+    std::vector<float> own_coverage_;       // leaves: the last coverage pass, their own links
     std::vector<float> inherited_coverage_; // leaves: its share from the ancestors' links
     // Elements: whether they straddle a near contact (straddles_near_contact), or kUnknown.
     static constexpr int8_t kUnknown = -1;

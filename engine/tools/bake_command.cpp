@@ -36,7 +36,7 @@ namespace clusterbake::cli {
 namespace {
 
 constexpr std::string_view kUsage =
-    "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf] [--sharp]\n"
+    "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf] [--no-sharp]\n"
     "                        [--mesh refined|original] [--output lighting|radiance]\n"
     "                        [--emission NAME=R,G,B]... [--emission-scale R,G,B]\n"
     "                        [--sky R,G,B] [--sky-exr FILE] [--exposure X] [--threads N]\n"
@@ -49,10 +49,10 @@ constexpr std::string_view kUsage =
     "                    (default 0.002; smaller is finer and slower)\n"
     "  --oracle          which links to refine: error = where the bounds on a link's transport\n"
     "                    are too far apart (default), bf = BF refinement (for comparison)\n"
-    "  --sharp           resolve sharp changes of light (a lamp hanging just below a ceiling):\n"
-    "                    inherited-first energy normalisation, and elements split up to 2\n"
-    "                    more times below the minimum area there; off by default, as it\n"
-    "                    loosens the energy balance of some stress cases (radiosity.h)\n"
+    "  --no-sharp        do not resolve sharp changes of light (a lamp hanging just below a\n"
+    "                    ceiling), for comparison: proportional energy normalisation, and no\n"
+    "                    element split below the minimum area (by default they split up to 2\n"
+    "                    more times there, radiosity.h); --sharp, the default, is accepted\n"
     "  --mesh            refined = the solver's elements become the triangles, crack-free\n"
     "                    (default); original = the input topology, vertex values L2-fitted\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
@@ -84,7 +84,7 @@ struct Options {
     std::string output_path;
     double eps = RadiositySettings{}.eps;
     RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
-    bool sharp = false;
+    bool sharp = true;  // --no-sharp: RadiositySettings::ignore_sharp_changes
     std::string mesh = "refined";
     double max_seconds = 0.0;
     ExportOptions::Output output = ExportOptions::Output::kLighting;
@@ -111,8 +111,8 @@ Expected<Options> parse(Args& args) {
             if (!option_error) return option_error;
         } else if (arg == "--quiet") {
             o.quiet = true;
-        } else if (arg == "--sharp") {
-            o.sharp = true;
+        } else if (arg == "--sharp" || arg == "--no-sharp") {
+            o.sharp = arg == "--sharp";
         } else if (arg == "--preview" || arg == "--preview-exr") {
             Expected<std::string> v = args.value_of(arg);
             if (!v) return v.status();
@@ -386,7 +386,7 @@ int run_bake(Args& args) {
     RadiositySettings solve_settings;
     solve_settings.eps = o.eps;
     solve_settings.oracle = o.oracle;
-    if (o.sharp) solve_settings.resolve_sharp_changes();
+    if (!o.sharp) solve_settings.ignore_sharp_changes();
     solve_settings.max_seconds = o.max_seconds;
     solve_settings.sky = &light->sky;
     solve_settings.visibility = visibility->get();
@@ -404,7 +404,8 @@ int run_bake(Args& args) {
                       std::string("always: hierarchical radiosity, eps ") + eps_text +
                           (o.oracle == RadiositySettings::Oracle::kBf ? ", BF oracle"
                                                                       : ", error-driven oracle") +
-                          (o.sharp ? ", sharp changes resolved (--sharp)" : "") +
+                          (o.sharp ? ", sharp changes resolved"
+                                   : ", sharp changes not resolved (--no-sharp)") +
                           (stats.cut_short ? "; cut short by --max-seconds" : "")});
     {
         std::string why;

@@ -50,7 +50,7 @@ constexpr std::string_view kUsageHead =
     "                    created if missing; those four files are replaced\n"
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
     "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
-    "                    bf, isotropic, jacobi, quadratic, sharp (report.md says what each is)\n"
+    "                    bf, isotropic, jacobi, quadratic, no_sharp (report.md says what each is)\n"
     "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
     "                    side the bake outputs (default 200)\n"
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
@@ -101,14 +101,14 @@ struct Method {
     RadiositySettings::ClusterTransfer transfer = RadiositySettings::ClusterTransfer::kDirectional;
     RadiositySettings::Iteration iteration = RadiositySettings::Iteration::kGaussSeidel;
     RadiositySettings::InitialLinking linking = RadiositySettings::InitialLinking::kRootSelfLink;
-    bool sharp = false;  // RadiositySettings::resolve_sharp_changes
+    bool no_sharp = false;  // RadiositySettings::ignore_sharp_changes
 
     void apply(RadiositySettings& s) const {
         s.oracle = oracle;
         s.cluster_transfer = transfer;
         s.iteration = iteration;
         s.initial_linking = linking;
-        if (sharp) s.resolve_sharp_changes();
+        if (no_sharp) s.ignore_sharp_changes();
     }
 };
 // The product's method line, and its bakes read off the output mesh instead of gathered at the
@@ -134,9 +134,9 @@ const Method kMethods[] = {
                   "self-link (scenes of at most 4096 triangles)",
      RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
      RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kQuadratic},
-    {"sharp", "inherited-first energy normalisation and up to 2 subdivisions below the minimum "
-              "element area where light changes sharply (radiosity.h), instead of proportional "
-              "normalisation and a hard minimum area",
+    {"no_sharp", "proportional energy normalisation and a hard minimum element area (the earlier "
+                 "defaults, bake --no-sharp) instead of inherited-first normalisation and up to 2 "
+                 "subdivisions below the minimum area where light changes sharply (radiosity.h)",
      RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
      RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kRootSelfLink,
      true},

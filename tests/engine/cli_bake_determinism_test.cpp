@@ -100,9 +100,10 @@ protected:
 
 TEST_F(CliBakeDeterminism, CornellBoxSampleBakesByteIdentically) { check_sample("cornell_box"); }
 
-// --sharp decides its extra splits on the refinement's serial path (radiosity.h).
-TEST_F(CliBakeDeterminism, CornellBoxSampleBakesByteIdenticallyWithSharp) {
-    check_sample("cornell_box", {"--sharp"});
+// The default (sharp changes resolved) decides its extra splits on the refinement's serial path
+// (radiosity.h); --no-sharp has none, and its own normalisation.
+TEST_F(CliBakeDeterminism, CornellBoxSampleBakesByteIdenticallyWithoutSharp) {
+    check_sample("cornell_box", {"--no-sharp"});
 }
 
 TEST_F(CliBakeDeterminism, FurnishedRoomSampleBakesByteIdentically) {

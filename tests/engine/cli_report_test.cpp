@@ -146,7 +146,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     }
     EXPECT_EQ(rows, 15u);
     for (const char* method :
-         {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic", "sharp"})
+         {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic", "no_sharp"})
         EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 

@@ -90,17 +90,17 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
                 "reference's noise %.4f), largest %.3f; %zu links, %zu elements\n",
                 e.scored, e.dark, e.net_rms, e.rms, e.noise, e.max, solution.stats.links,
                 solution.stats.elements);
-    // The solver issue's bound. Measured 0.0415 (0.0459 before removing the reference's noise;
-    // 0.0427 before near senders were re-gathered, final_gather.h):
-    // the largest errors are on the ceiling over the lamp (a stiff 1 cm gap, 15-20% low, from
-    // the energy normalisation, see radiosity.h) and at a probe on a block 1 mm above the floor
-    // (35% low: the floor elements beside the block also cover some floor under it).
+    // The solver issue's bound. Measured 0.0234 (0.0305 before removing the reference's noise),
+    // 0.0415 with the settings of --no-sharp, where the largest errors were on the ceiling over
+    // the lamp (a stiff 1 cm gap, 15-20% low, from the energy normalisation, see radiosity.h)
+    // and at a probe on a block 1 mm above the floor (35% low: the floor elements beside the
+    // block also cover some floor under it).
     EXPECT_LE(e.net_rms, 0.05);
 }
 
 TEST(CornellReference, RegatheringNearSendersMendsTheRoomsEdges) {
     // Points 1 cm from two of the room's planes (FinalGatherSettings::near_radii says why they
-    // are off), with --sharp's settings at eps 0.03, where the edges were half of the RMS error
+    // are off), with the default settings at eps 0.03, where the edges were half of the RMS error
     // of the report's probes. The RMS over these points must fall by at least 30% when the
     // near senders are gathered again; measured below.
     if (!std::filesystem::exists(kCornell)) GTEST_SKIP() << kCornell << " is absent (no ../shared)";
@@ -109,7 +109,6 @@ TEST(CornellReference, RegatheringNearSendersMendsTheRoomsEdges) {
 #endif
     RadiositySettings settings;
     settings.eps = 0.03;
-    settings.resolve_sharp_changes();
     const std::unique_ptr<SolvedCornell> s = solve_cornell(settings);
     ASSERT_TRUE(s);
     // The room: x in [-1.02, 1], y in [0, 1.99], back wall z = -1.04, open front.

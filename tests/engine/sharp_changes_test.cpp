@@ -78,7 +78,7 @@ Bake bake(const Scene& scene, const Visibility* visibility, bool sharp) {
     settings.eps = 0.01;
     settings.min_area_fraction = kMinAreaFraction;
     settings.visibility = visibility;
-    if (sharp) settings.resolve_sharp_changes();
+    if (!sharp) settings.ignore_sharp_changes();
     Expected<RadiositySolution> solution = solve_radiosity(scene, *b.tree, settings);
     EXPECT_TRUE(solution) << solution.status().to_string();
     if (solution) b.solution.emplace(std::move(*solution));
@@ -131,7 +131,7 @@ TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
 #endif
     // The ceiling inside the gap against the path tracer. A gap leaf's over-coverage comes from
     // the links it inherits from coarser ceiling elements half outside the gap, which see the
-    // floor that the lamp hides from the leaf; proportional normalisation (the default) takes it
+    // floor that the lamp hides from the leaf; proportional normalisation (--no-sharp) takes it
     // from all of its links alike, the lamp's light too, and the cavity's inter-reflection
     // amplifies the loss. Measured: proportional -25.9%, sharp -2.9%, reference noise 0.13%.
     const Shared& b = shared();

@@ -36,25 +36,27 @@
 // scene is enclosed, its true coverage is 1, and its gathered irradiance is scaled by 1 / c
 // (raised by at most 1.5); any other leaf is only capped at c <= 1. No leaf can then gather more
 // than its hemisphere, which keeps stiff scenes stable, and a closed furnace comes out exact
-// (B = E / (1 - rho) to 4e-4 at rho 0.9999). The cost: the rescale is per leaf, so where coarse
-// links from surfaces that never carry light (black walls) over-cover a leaf, it takes a little
-// from the leaf's real light too (0.6% of the emitted power with black walls, measured). Worst
+// (B = E / (1 - rho) to 1e-5 at rho 0.9999). One factor for all of a leaf's links
+// (Normalisation::kProportional) has a cost: where coarse links from surfaces that never carry
+// light (black walls) over-cover a leaf, it takes a little from the leaf's real light too. Worst
 // in the shared Cornell box's 1 cm gap between lamp and ceiling: a ceiling leaf there has own
 // links covering 0.997 of its hemisphere (to the lamp) and inherits 0.02 to 0.17 more from its
 // ancestors' links (to walls the lamp hides from it), so the rescale takes up to 15% of the
 // lamp's light, and the gap's inter-reflection (amplification 3.4) makes it 15-20% dark.
-// Normalisation::kInheritedFirst takes over-coverage from the inherited links first (they are the
-// coarser ones) and fixes the gap (sharp_changes_test.cpp: -26% with proportional normalisation,
-// -3% with resolve_sharp_changes). Alone it raises the Cornell box's RMS error (2.2% to 3.6%): it
-// uncovers a surplus of about 3% that came from elements straddling the lamp's edge, half in the
-// bright gap and half in the room, which the dark gap was hiding. With the sharp-change subdivision
-// below, which removes those, the two together bring the Cornell box to 1.6% at eps 0.01 against
-// 3.0% without (docs/report/cornell, the "sharp" line). They are not the default: inherited-first
-// trusts a leaf's own links in full, and where those over-deliver, energy is created. Measured at
-// the default eps, sharp against default: a closed box with black walls absorbs 1.012 of the
-// emitted power against 1.002 (bound 1.01), the room with a 1e6 dynamic range 1.015 against 1.003
-// (bound 1.015), and the box furnace at rho 0.9999 is off by 1.1e-3 against 9.1e-4 (bound 1e-3):
-// each just outside the stability suite's bounds.
+// Normalisation::kInheritedFirst (the default) takes over-coverage from the inherited links
+// first (they are the coarser ones) and fixes the gap (sharp_changes_test.cpp: -26% with
+// proportional normalisation, -3% with both defaults). Alone it raises the Cornell box's RMS error
+// (2.2% to 3.6%): it uncovers a surplus of about 3% that came from elements straddling the lamp's
+// edge, half in the bright gap and half in the room, which the dark gap was hiding. With the
+// sharp-change subdivision below, which removes those, the two together bring the Cornell box to
+// 1.3% at eps 0.01 against 3.0% with neither (docs/report/cornell). An enclosed leaf's
+// under-coverage, likewise, is made up from its inherited links first: scaling up its own
+// links as well, which are the accurate ones, created energy where the coarse links under-cover
+// (a closed box with black walls absorbed 1.012 of the emitted power, against 1.0014 now and
+// 1.0023 with proportional normalisation; the room with a 1e6 dynamic range 1.015, now 0.997).
+// The two factors are applied in double: float's rounding of the normalised coverage (6e-8),
+// amplified by 1 / (1 - rho), had put a box furnace at rho 0.9999 1.2e-3 off (now 1.7e-4).
+// RadiositySettings::ignore_sharp_changes gives the earlier defaults back, for comparison.
 //
 // Sharp changes. The minimum element area bounds the cost, but where B jumps across a leaf it
 // also bounds the accuracy, however small eps is. With sharp_change_levels > 0 a leaf at the
@@ -64,7 +66,7 @@
 // them (the outline of a lamp hanging 1 cm below a ceiling, of a slab over a cavity). Both are
 // decided at refinement time, on the serial path, so the result does not depend on the thread
 // count. Without inherited-first normalisation they make the Cornell box darker (its gap loses
-// more light over more leaves), so RadiositySettings::resolve_sharp_changes sets both.
+// more light over more leaves), so the two go together.
 //
 // Stiff convergence: after each Gauss-Seidel sweep an ambient term (Cohen et al. 1988) adds the
 // light still under way, estimated from the sweep's change (radiosity.cpp, ambient_term), and a
@@ -135,17 +137,18 @@ struct RadiositySettings {
     // How many more times (a quarter of the area each) a leaf at the minimum area may still
     // split where the light changes sharply at its own scale: its siblings' B differ sharply,
     // or it straddles a near contact (see "Sharp changes" above). 0 = never. Range [0, 8].
-    int sharp_change_levels = 0;
-    // How a leaf's over-coverage is removed (see "Energy normalisation" above): kProportional
-    // (the default) scales all of its links alike; kInheritedFirst takes it from its ancestors'
-    // links before its own.
-    enum class Normalisation { kInheritedFirst, kProportional };
-    Normalisation normalisation = Normalisation::kProportional;
-    // The two together, as `clusterbake bake --sharp` and the report's "sharp" line set them.
     static constexpr int kSharpLevels = 2;
-    void resolve_sharp_changes() {
-        normalisation = Normalisation::kInheritedFirst;
-        sharp_change_levels = kSharpLevels;
+    int sharp_change_levels = kSharpLevels;
+    // How a leaf's over- and under-coverage is removed (see "Energy normalisation" above):
+    // kInheritedFirst (the default) from its ancestors' links before its own; kProportional
+    // from all of its links alike.
+    enum class Normalisation { kInheritedFirst, kProportional };
+    Normalisation normalisation = Normalisation::kInheritedFirst;
+    // The earlier defaults, for comparison (`clusterbake bake --no-sharp`, the report's
+    // "no_sharp" line): proportional normalisation, no split below the minimum area.
+    void ignore_sharp_changes() {
+        normalisation = Normalisation::kProportional;
+        sharp_change_levels = 0;
     }
     // Gauss-Seidel: a solve ends when the largest change of B in a sweep falls below
     // tolerance times the largest B. Range (0, 1). Default 1e-4.
