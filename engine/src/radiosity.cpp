@@ -565,7 +565,7 @@ private:
             }
         }
         std::vector<PendingLight> pending;
-        return sweep_node(b, pass, 0, Vec3f{}, true, pending);
+        return sweep_node(b, pass, 0, Vec3d{}, true, pending);
     }
 
     // Gathers at e, pushes the irradiance down, and pulls B up, updating B in place; returns
@@ -575,7 +575,7 @@ private:
     // clusters); `pending` holds the light of the receiving clusters above, and take_pending
     // says whether it is still to be weighed here (only at the first surface below a cluster:
     // its sub-elements receive it through from_above).
-    double sweep_node(const Vec3f* b, Pass pass, uint32_t e, Vec3f from_above, bool take_pending,
+    double sweep_node(const Vec3f* b, Pass pass, uint32_t e, Vec3d from_above, bool take_pending,
                       std::vector<PendingLight>& pending) {
         if (elements_.is_cluster(e)) {
             // First traversal: each link's sender intensity toward this cluster, once.
@@ -583,14 +583,14 @@ private:
             const Vec3f centre = elements_.centroid(e);
             const bool isotropic =
                 settings_.cluster_transfer == RadiositySettings::ClusterTransfer::kIsotropic;
-            Vec3f at_centre = from_above;  // isotropic: one irradiance for all below
+            Vec3d at_centre = from_above;  // isotropic: one irradiance for all below
             for (const SweepLinks::Entry& l : sweep_links_.senders(e)) {
                 const Vec3f source = elements_.centroid(l.sender);
                 const Vec3f i = intensity(b, l.sender, direction(source, centre)) * l.coefficient;
                 if (isotropic) {
                     const Vec3f d = source - centre;
                     const float d2 = dot(d, d);
-                    if (d2 > 0.0f) at_centre += i * (0.25f / d2);
+                    if (d2 > 0.0f) at_centre = at_centre + to_double(i * (0.25f / d2));
                 } else {
                     pending.push_back({i, source});
                 }
@@ -603,22 +603,25 @@ private:
             if (pass == Pass::kSolve) pull(e);
             return change;
         }
-        Vec3f h = from_above;
+        // In double: a furnace at rho 0.999 amplifies a difference of 1e-6 between the sums of
+        // the coverage pass and of a solve (float rounds them differently) to 1e-3.
+        Vec3d h = from_above;
         const Vec3f x = elements_.centroid(e), n = elements_.normal(e);
         // Second traversal: the light saved by the clusters above, weighed by each leaf below
         // (the light of a near cluster changes across an input triangle).
         const bool leaf = elements_.child_count(e) == 0;
         if (take_pending && leaf)
-            for (const PendingLight& light : pending) h += received(light, x, n);
+            for (const PendingLight& light : pending) h = h + to_double(received(light, x, n));
         // At a leaf, its own links' light is summed apart from what its ancestors' links
         // bring, so that the two normalisation factors apply without cancellation.
-        Vec3f own{};
+        Vec3d own{};
         for (const SweepLinks::Entry& l : sweep_links_.surface_senders(e))
-            own += b[l.sender] * l.coefficient;
+            own = own + to_double(b[l.sender]) * double(l.coefficient);
         for (const SweepLinks::Entry& l : sweep_links_.cluster_senders(e)) {
             const Vec3f source = elements_.centroid(l.sender);
-            own += received({intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
-                            x, n);
+            own = own + to_double(received(
+                            {intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
+                            x, n));
         }
         if (leaf) {
             if (pass == Pass::kCoverage) {
@@ -627,7 +630,7 @@ private:
                 return 0.0;
             }
             const double k_own = normaliser_[e], k_inherited = inherited_normaliser_[e];
-            const Vec3d g = to_double(own) * k_own + to_double(h) * k_inherited;
+            const Vec3d g = own * k_own + h * k_inherited;
             const Vec3f gathered{float(g.x), float(g.y), float(g.z)};
             const Vec3f total = gathered + direct_[e];
             const Vec3f bn = emission(e) + reflectance(e) * total;
@@ -639,7 +642,7 @@ private:
             irradiance_[e] = total;
             return double(max_component(max(change, -change)));
         }
-        h += own;
+        h = h + own;
         double change = 0.0;
         for (uint32_t k = 0; k < 4; ++k)
             change = std::max(change,
@@ -654,8 +657,8 @@ private:
     // inherits from its ancestors.
     void normalise() {
         unit_.assign(elements_.size(), Vec3f(1.0f));
-        own_coverage_.assign(elements_.size(), 0.0f);
-        inherited_coverage_.assign(elements_.size(), 0.0f);
+        own_coverage_.assign(elements_.size(), 0.0);
+        inherited_coverage_.assign(elements_.size(), 0.0);
         row_sum_.assign(elements_.size(), 0.0f);
         sweep(Pass::kCoverage);
         const bool inherited_first =
@@ -859,8 +862,8 @@ private:
     std::vector<uint8_t> lit_;              // leaves: direct_ computed
     std::vector<double> normaliser_;         // leaves: the energy normalisation of own links
     std::vector<double> inherited_normaliser_;  // leaves: that of the ancestors' links
-    std::vector<float> own_coverage_;       // leaves: the last coverage pass, their own links
-    std::vector<float> inherited_coverage_; // leaves: its share from the ancestors' links
+    std::vector<double> own_coverage_;       // leaves: the last coverage pass, their own links
+    std::vector<double> inherited_coverage_; // leaves: its share from the ancestors' links
     // Elements: whether they straddle a near contact (straddles_near_contact), or kUnknown.
     static constexpr int8_t kUnknown = -1;
     mutable std::vector<int8_t> near_contact_;

@@ -54,8 +54,11 @@
 // links as well, which are the accurate ones, created energy where the coarse links under-cover
 // (a closed box with black walls absorbed 1.012 of the emitted power, against 1.0014 now and
 // 1.0023 with proportional normalisation; the room with a 1e6 dynamic range 1.015, now 0.997).
-// The two factors are applied in double: float's rounding of the normalised coverage (6e-8),
-// amplified by 1 / (1 - rho), had put a box furnace at rho 0.9999 1.2e-3 off (now 1.7e-4).
+// A leaf's gather is summed in double, its own links apart from its ancestors', and the two
+// factors applied in double: 1 / (1 - rho) amplifies any difference between the coverage
+// pass's sums and a solve's, which float rounds differently (by about 1e-6 over hundreds of
+// links); in float a sphere furnace at rho 0.999 was 2.8e-3 off with inherited-first, and a box
+// at 0.9999 1.2e-3 (now 1.3e-5 and 3.5e-4; the float B itself bounds the latter).
 // RadiositySettings::ignore_sharp_changes gives the earlier defaults back, for comparison.
 //
 // Sharp changes. The minimum element area bounds the cost, but where B jumps across a leaf it
