@@ -670,13 +670,13 @@ private:
             const double own = own_coverage_[e], inherited = inherited_coverage_[e];
             const double c = own + inherited;
             double k_own = 1.0, k_inherited = 1.0;
-            if (c > 0.0f) {
+            if (c > 0.0) {
                 // Over-coverage is always removed in full (a leaf gathering more than its
                 // hemisphere is what lets a stiff or coarsely linked scene diverge), and an
                 // enclosed leaf's under-coverage made up by at most kMaxNormalisation: either
                 // from the inherited links first, which are coarser than the leaf's own, or
                 // from all alike.
-                if (c > 1.0f) {
+                if (c > 1.0) {
                     if (!inherited_first) {
                         k_own = k_inherited = 1.0 / c;
                     } else if (own >= 1.0) {

@@ -128,8 +128,9 @@ struct RadiositySettings {
     // bound gap exceeds eps times that, BF while F_upper * B_sender does. Range (0, 1].
     // Default 0.002. On the Cornell box of ../shared (docs/report/cornell: 300 probes gathered
     // at their points, against a 262144-path reference, its noise removed) the RMS error is
-    // 4.4%, 3.0%, 2.0%, 2.1% and 2.3% at eps 0.03, 0.01, 0.003, 0.002 and 0.001: below 0.003 the
-    // minimum element area, not eps, bounds it (sharp_change_levels lifts that bound). (It was
+    // 1.7%, 1.36%, 1.26%, 1.25% and 1.14% at eps 0.03, 0.01, 0.003, 0.002 and 0.001, in 0.72,
+    // 1.75, 4.1, 5.3 and 7.8 s; with ignore_sharp_changes() 4.5%, 3.0%, 1.9%, 2.0% and 2.2%,
+    // where below 0.003 the minimum element area, not eps, bounded it. (It was
     // chosen as the coarsest eps within 5% when dark probes and the reference's noise still
     // counted and probes on double-sided blocks gathered their own twins: eps 0.01 then
     // measured 7.5%.)
