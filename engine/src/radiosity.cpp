@@ -590,7 +590,7 @@ private:
                 if (isotropic) {
                     const Vec3f d = source - centre;
                     const float d2 = dot(d, d);
-                    if (d2 > 0.0f) at_centre = at_centre + to_double(i * (0.25f / d2));
+                    if (d2 > 0.0f) at_centre += to_double(i * (0.25f / d2));
                 } else {
                     pending.push_back({i, source});
                 }
@@ -611,17 +611,16 @@ private:
         // (the light of a near cluster changes across an input triangle).
         const bool leaf = elements_.child_count(e) == 0;
         if (take_pending && leaf)
-            for (const PendingLight& light : pending) h = h + to_double(received(light, x, n));
+            for (const PendingLight& light : pending) h += to_double(received(light, x, n));
         // At a leaf, its own links' light is summed apart from what its ancestors' links
         // bring, so that the two normalisation factors apply without cancellation.
         Vec3d own{};
         for (const SweepLinks::Entry& l : sweep_links_.surface_senders(e))
-            own = own + to_double(b[l.sender]) * double(l.coefficient);
+            own += to_double(b[l.sender]) * double(l.coefficient);
         for (const SweepLinks::Entry& l : sweep_links_.cluster_senders(e)) {
             const Vec3f source = elements_.centroid(l.sender);
-            own = own + to_double(received(
-                            {intensity(b, l.sender, direction(source, x)) * l.coefficient, source},
-                            x, n));
+            own += to_double(received(
+                {intensity(b, l.sender, direction(source, x)) * l.coefficient, source}, x, n));
         }
         if (leaf) {
             if (pass == Pass::kCoverage) {
@@ -642,7 +641,7 @@ private:
             irradiance_[e] = total;
             return double(max_component(max(change, -change)));
         }
-        h = h + own;
+        h += own;
         double change = 0.0;
         for (uint32_t k = 0; k < 4; ++k)
             change = std::max(change,

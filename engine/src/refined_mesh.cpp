@@ -468,18 +468,18 @@ private:
     std::unordered_map<VertexKey, uint32_t, VertexKeyHash> ids_;
 };
 
-// Step 4b. Where the light jumps between the leaves around a vertex (the outline of a lamp hanging
-// just below a ceiling, a contact shadow), one shared vertex blurs the jump over every triangle
-// that touches it, and the L2 fit overshoots beside it (a probe on the ceiling 2 cm from the
-// Cornell box's lamp read 4.9 times the reference). Such a vertex is split into copies at the same
-// position, one per group of its triangles whose values are alike: sorted by the value's largest
-// channel, a group ends where the next value is more than kJumpRatio times the last and more than
-// the floor above it. The copies share the position bit for bit, so the mesh stays watertight; only
-// the values are discontinuous there. Measured on the Cornell box of ../shared (report's 300 probes
-// read off the refined mesh against a 65536-path reference, eps 0.05 / 0.01): without splits 20.7%
-// / 27.1% RMS; ratio 1.5: 12.8% / 8.8%; 2: 13.3% / 9.5%; 3: 13.5% / 9.2%; 5: 19.0% / 24.3%. At 1.5
-// the element outlines of the boxes' contact shadows show as teeth in the preview; at 3 they do
-// not.
+// Step 4, at jumps of the light: where the light jumps between the leaves around a vertex (the
+// outline of a lamp hanging just below a ceiling, a contact shadow), one shared vertex blurs the
+// jump over every triangle that touches it, and the L2 fit overshoots beside it (a probe on the
+// ceiling 2 cm from the Cornell box's lamp read 4.9 times the reference). Such a vertex is split
+// into copies at the same position, one per group of its triangles whose values are alike: sorted
+// by the value's largest channel, a group ends where the next value is more than kJumpRatio times
+// the last and more than the floor above it. The copies share the position bit for bit, so the mesh
+// stays watertight; only the values are discontinuous there. Measured on the Cornell box of
+// ../shared (report's 300 probes read off the refined mesh against a 65536-path reference, eps 0.05
+// / 0.01): without splits 20.7% / 27.1% RMS; ratio 1.5: 12.8% / 8.8%; 2: 13.3% / 9.5%; 3: 13.5% /
+// 9.2%; 5: 19.0% / 24.3%. At 1.5 the element outlines of the boxes' contact shadows show as teeth
+// in the preview; at 3 they do not.
 constexpr float kJumpRatio = 3.0f;
 // The floor, relative to the area-weighted mean of the leaves' values: differences among dark
 // leaves below it are noise, not edges.
@@ -495,7 +495,7 @@ float mean_leaf_value(const ElementHierarchy& elements, std::span<const Vec3f> v
     return area > 0 ? float(sum / area) : 0.0f;
 }
 
-// Splits the vertices of `out` at jumps of the leaf values (step 4b); returns the copies made.
+// Splits the vertices of `out` at jumps of the leaf values (step 4); returns the copies made.
 size_t split_vertices_at_jumps(RefinedObject& out, std::span<const Vec3f> values, float floor) {
     const size_t n = out.vertices.size();
     std::vector<uint32_t> first(n + 1, 0);

@@ -26,7 +26,8 @@
 //      Except where the light jumps: a vertex whose triangles' leaf values fall apart into
 //      groups (each more than 3 times the last, refined_mesh.cpp says how it was chosen) gets
 //      one copy per group, at the same position, so the jump stays sharp instead of being
-//      blurred over its triangles and overshot by the fit (objects that were subdivided only).
+//      blurred over its triangles and overshot by the fit. Only in objects that were
+//      subdivided: the others keep their primitive's own vertices (RefinedObject::subdivided).
 //   5. Values: the L2 fit (fit_vertex_values, gltf_export.h) of the leaf values, constant per
 //      leaf, onto the piecewise-linear basis of the new vertices, with world-space areas.
 //

@@ -65,6 +65,7 @@ struct Vec3d {
 
     constexpr double operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
     double& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
+    Vec3d& operator+=(Vec3d b) { x += b.x; y += b.y; z += b.z; return *this; }
     constexpr bool operator==(const Vec3d&) const = default;
 };
 
