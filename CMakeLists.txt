@@ -57,6 +57,19 @@ file(GLOB CLUSTERBAKE_TOOL_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/engin
 add_executable(clusterbake ${CLUSTERBAKE_TOOL_SOURCES})
 target_link_libraries(clusterbake PRIVATE clusterbake_engine nlohmann_json::nlohmann_json)
 
+# ---- server ----------------------------------------------------------------------------------
+# The HTTP service (DESIGN.md 7) over the engine's bake API; cpp-httplib from its pkg-config file,
+# whose flags (OpenSSL, zlib, Brotli support) must match the library's build.
+option(CLUSTERBAKE_SERVER "Build the HTTP server (needs libcpp-httplib-dev)" ON)
+if(CLUSTERBAKE_SERVER)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+  file(GLOB CLUSTERBAKE_SERVER_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/server/*.cpp)
+  add_executable(clusterbake-server ${CLUSTERBAKE_SERVER_SOURCES})
+  target_link_libraries(clusterbake-server PRIVATE clusterbake_engine PkgConfig::CPP_HTTPLIB
+    nlohmann_json::nlohmann_json Threads::Threads)
+endif()
+
 # ---- tests -----------------------------------------------------------------------------------
 if(CLUSTERBAKE_TESTS OR CLUSTERBAKE_BENCHMARKS)
   # Helpers shared by tests and benchmarks (e.g. the Embree reference BVH).
