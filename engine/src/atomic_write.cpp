@@ -1,4 +1,5 @@
 #include "atomic_write.h"
+#include "clusterbake/clusterbake.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -68,3 +69,11 @@ Status write_file_atomic(const std::string& path, std::span<const uint8_t> bytes
 }
 
 }  // namespace clusterbake::detail
+
+namespace clusterbake {
+
+Status write_file_atomically(const std::string& path, std::span<const uint8_t> bytes) {
+    return detail::write_file_atomic(path, bytes);
+}
+
+}  // namespace clusterbake

@@ -2,7 +2,7 @@
 #include "clusterbake/cluster_build.h"
 
 #include <tbb/blocked_range.h>
-#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 
@@ -393,10 +393,11 @@ Expected<ClusterTree> build_cluster_topology(std::span<const Bounds3f> boxes,
             return Status(StatusCode::kInvalidInput,
                           "primitive " + std::to_string(i) + " has an empty or non-finite box");
     }
-    std::optional<tbb::global_control> limit;
-    if (settings.threads > 0)
-        limit.emplace(tbb::global_control::max_allowed_parallelism, settings.threads);
-    return Builder(boxes, settings, progress).run();
+    // A task arena of its own, not a process-wide limit: two builds at once in one process (the
+    // server's jobs) each get the threads they asked for.
+    if (settings.threads == 0) return Builder(boxes, settings, progress).run();
+    tbb::task_arena arena(int(settings.threads));
+    return arena.execute([&] { return Builder(boxes, settings, progress).run(); });
 }
 
 namespace {
@@ -438,14 +439,18 @@ void compute_node_attributes(const Scene& scene, ClusterTree& tree) {
 
 Expected<ClusterTree> build_cluster_tree(const Scene& scene, const BuildSettings& settings,
                                          const Progress* progress) {
-    std::optional<tbb::global_control> limit;
-    if (settings.threads > 0)
-        limit.emplace(tbb::global_control::max_allowed_parallelism, settings.threads);
-    const std::vector<Bounds3f> boxes = scene.all_triangle_bounds();
-    Expected<ClusterTree> tree = build_cluster_topology(boxes, settings, progress);
-    if (!tree) return tree;
-    compute_node_attributes(scene, *tree);
-    return tree;
+    auto build = [&]() -> Expected<ClusterTree> {
+        const std::vector<Bounds3f> boxes = scene.all_triangle_bounds();
+        BuildSettings inside = settings;
+        inside.threads = 0;  // already in the arena
+        Expected<ClusterTree> tree = build_cluster_topology(boxes, inside, progress);
+        if (!tree) return tree;
+        compute_node_attributes(scene, *tree);
+        return tree;
+    };
+    if (settings.threads == 0) return build();
+    tbb::task_arena arena(int(settings.threads));
+    return arena.execute(build);
 }
 
 }  // namespace clusterbake

@@ -2,9 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <exception>
+#include <fstream>
+#include <iterator>
+#include <stdexcept>
 
 #include <ImfArray.h>
+#include <ImfIO.h>
 #include <ImfRgbaFile.h>
 
 #include "clusterbake/check.h"
@@ -33,11 +38,50 @@ Sky Sky::map(int width, int height, std::vector<Vec3f> texels) {
     return sky;
 }
 
+namespace {
+
+// An OpenEXR input stream over bytes in memory, so a sky map sent with a request is decoded
+// without a temporary file.
+class MemoryStream final : public Imf::IStream {
+public:
+    MemoryStream(std::span<const uint8_t> bytes, const std::string& name)
+        : Imf::IStream(name.c_str()), bytes_(bytes) {}
+    bool read(char c[], int n) override {
+        if (n < 0 || uint64_t(n) > bytes_.size() - at_)
+            throw std::runtime_error("unexpected end of file");
+        std::memcpy(c, bytes_.data() + at_, size_t(n));
+        at_ += uint64_t(n);
+        return at_ < bytes_.size();
+    }
+    uint64_t tellg() override { return at_; }
+    void seekg(uint64_t pos) override {
+        if (pos > bytes_.size()) throw std::runtime_error("seek past the end of the file");
+        at_ = pos;
+    }
+
+private:
+    std::span<const uint8_t> bytes_;
+    uint64_t at_ = 0;
+};
+
+}  // namespace
+
 Expected<Sky> Sky::load_exr(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return Status(StatusCode::kIoError, path + ": cannot open");
+    const std::vector<uint8_t> bytes{std::istreambuf_iterator<char>(in),
+                                     std::istreambuf_iterator<char>()};
+    if (in.bad()) return Status(StatusCode::kIoError, path + ": read error");
+    return decode_exr(bytes, path);
+}
+
+Expected<Sky> Sky::decode_exr(std::span<const uint8_t> bytes, const std::string& name) {
+    const std::string& path = name;
     int width = 0, height = 0;
     Imf::Array2D<Imf::Rgba> pixels;
     try {
-        Imf::RgbaInputFile file(path.c_str());
+        MemoryStream stream(bytes, name);
+        Imf::RgbaInputFile file(stream);
         const Imath::Box2i window = file.dataWindow();
         width = window.max.x - window.min.x + 1;
         height = window.max.y - window.min.y + 1;
@@ -49,7 +93,7 @@ Expected<Sky> Sky::load_exr(const std::string& path) {
         file.setFrameBuffer(&pixels[0][0] - window.min.x - window.min.y * width, 1, width);
         file.readPixels(window.min.y, window.max.y);
     } catch (const std::exception& e) {
-        return Status(StatusCode::kIoError, path + ": cannot read as OpenEXR: " + e.what());
+        return Status(StatusCode::kInvalidInput, path + ": cannot read as OpenEXR: " + e.what());
     }
     std::vector<Vec3f> texels(size_t(width) * size_t(height));
     for (int v = 0; v < height; ++v)

@@ -13,13 +13,13 @@ namespace clusterbake::cli {
 namespace {
 // The handler only sets the cancellation flag (a lock-free atomic store, which is
 // async-signal-safe). SA_RESETHAND restores the default action for a second Ctrl-C.
-Progress* g_cancel_target = nullptr;
+BakeProgress* g_cancel_target = nullptr;
 extern "C" void on_sigint(int) {
     if (g_cancel_target) g_cancel_target->cancel();
 }
 }  // namespace
 
-void install_sigint_handler(Progress& progress) {
+void install_sigint_handler(BakeProgress& progress) {
     g_cancel_target = &progress;
     struct sigaction action {};
     action.sa_handler = on_sigint;
@@ -113,26 +113,38 @@ Expected<std::vector<int>> parse_int_list(std::string_view text, std::string_vie
 ProgressBar::ProgressBar(bool enabled)
     : enabled_(enabled),
       tty_(isatty(STDERR_FILENO) != 0),
-      progress_([this](std::string_view stage, double fraction) { draw(stage, fraction); }) {}
+      progress_([this](const ProgressSnapshot& snapshot) { draw(snapshot); }) {}
 
 ProgressBar::~ProgressBar() { finish(); }
 
-void ProgressBar::draw(std::string_view stage, double fraction) {
-    if (!enabled_) return;
-    if (stage != stage_) {
+void ProgressBar::draw(const ProgressSnapshot& snapshot) {
+    if (!enabled_ || snapshot.stage == "done") return;
+    // A bake names its stage and the engine's step within it ("solve/refine"); the other
+    // commands report engine steps alone.
+    const bool bake = snapshot.stage != "queued";
+    const std::string label = !bake                    ? snapshot.detail
+                              : snapshot.detail.empty() ? snapshot.stage
+                                                        : snapshot.stage + "/" + snapshot.detail;
+    if (label.empty()) return;
+    const double fraction = snapshot.stage_fraction;
+    if (label != stage_) {
         if (tty_ && !stage_.empty()) std::fputc('\n', stderr);
-        stage_ = stage;
+        stage_ = label;
         last_step_ = -1;
     }
     // 40 cells on a terminal; otherwise one line at 0, 25, 50, 75 and 100 %.
     const int step = tty_ ? int(fraction * 40.0) : int(fraction * 4.0);
     if (step == last_step_) return;
     last_step_ = step;
+    char eta[48] = "";
+    if (bake && snapshot.eta_seconds >= 0.0 && snapshot.fraction < 1.0)
+        std::snprintf(eta, sizeof eta, " (bake %d%%, about %.0f s left)",
+                      int(snapshot.fraction * 100.0), snapshot.eta_seconds);
     if (tty_) {
-        std::fprintf(stderr, "\r%-8s [%-40s] %3d%%", stage_.c_str(), std::string(step, '#').c_str(),
-                     int(fraction * 100.0));
+        std::fprintf(stderr, "\r%-14s [%-40s] %3d%%%s", stage_.c_str(),
+                     std::string(step, '#').c_str(), int(fraction * 100.0), eta);
     } else {
-        std::fprintf(stderr, "%s: %d%%\n", stage_.c_str(), step * 25);
+        std::fprintf(stderr, "%s: %d%%%s\n", stage_.c_str(), step * 25, eta);
     }
     std::fflush(stderr);
 }

@@ -5,6 +5,7 @@
 #include <string_view>
 #include <vector>
 
+#include "clusterbake/clusterbake.h"
 #include "clusterbake/progress.h"
 #include "clusterbake/status.h"
 
@@ -18,7 +19,7 @@ inline constexpr int kExitCancelled = 130;  // 128 + SIGINT, as a shell reports 
 
 // Ctrl-C cancels `progress` (the engine polls it and returns kCancelled); a second Ctrl-C kills
 // the process the default way. One command per process, so one target.
-void install_sigint_handler(Progress& progress);
+void install_sigint_handler(BakeProgress& progress);
 
 // The peak resident memory of this process so far, MiB.
 double peak_rss_mb();
@@ -84,17 +85,20 @@ class ProgressBar {
 public:
     explicit ProgressBar(bool enabled);
     ~ProgressBar();
-    Progress& progress() { return progress_; }
+    // For the bake API (stages, ETA, cancellation).
+    BakeProgress& bake_progress() { return progress_; }
+    // For engine calls outside a bake (the reference, the report's furnaces).
+    Progress& progress() { return progress_.engine(); }
     void finish();
 
 private:
-    void draw(std::string_view stage, double fraction);
+    void draw(const ProgressSnapshot& snapshot);
 
     bool enabled_;
     bool tty_;
     std::string stage_;
     int last_step_ = -1;
-    Progress progress_;
+    BakeProgress progress_;
 };
 
 }  // namespace clusterbake::cli

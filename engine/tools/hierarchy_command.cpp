@@ -8,9 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
-#include "clusterbake/cluster_build.h"
-#include "clusterbake/cluster_cache.h"
-#include "clusterbake/gltf_import.h"
+#include "clusterbake/cluster_tree.h"
+#include "clusterbake/clusterbake.h"
 #include "clusterbake/hash.h"
 #include "clusterbake/hierarchy_picture.h"
 #include "clusterbake/hierarchy_stats.h"
@@ -40,9 +39,6 @@ struct Options {
     std::string picture;
 };
 
-double seconds_since(std::chrono::steady_clock::time_point start) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
 
 Expected<Options> parse(Args& args) {
     Options o;
@@ -85,45 +81,35 @@ int run_hierarchy(Args& args) {
     if (o.quiet) set_log_level(LogLevel::kError);
     ProgressBar bar(!o.quiet);
 
-    const auto import_start = std::chrono::steady_clock::now();
-    bar.progress().report("import", 0.0);
-    Expected<ImportResult> imported = import_gltf_file(o.scene);
-    if (!imported) return fail(imported.status());
-    bar.progress().report("import", 1.0);
-    const double import_seconds = seconds_since(import_start);
-    const Scene& scene = imported->scene;
-    if (scene.triangle_count() == 0) {
+    Expected<ImportedScene> imported = import_scene_file(o.scene);
+    if (!imported) {
         bar.finish();
-        return fail(Status(StatusCode::kInvalidInput,
-                           o.scene + ": no triangles left to build a hierarchy over (" +
-                               std::to_string(imported->dropped_triangles) + " dropped)"));
+        return fail(imported.status());
     }
+    const double import_seconds = imported->seconds;
 
-    BuildSettings settings;
+    // The hierarchy a bake of this scene uses (double-sided triangles twinned first), so that
+    // `hierarchy --cache-dir` and `bake --cache-dir` share one file.
+    std::optional<DirectoryStore> store;
+    if (!o.cache_dir.empty()) store.emplace(o.cache_dir);
+    HierarchySettings settings;
     settings.threads = o.threads;
-    ClusterTree tree;
-    std::string cache_state = "off";
-    std::string cache_file;
-    double build_seconds = 0.0;
-    std::optional<double> load_seconds;
-    std::vector<std::string> warnings = imported->warnings;
-    if (!o.cache_dir.empty()) {
-        Expected<ClusterCache::Result> cached =
-            ClusterCache(o.cache_dir).get_or_build(scene, settings, &bar.progress());
-        if (!cached) return fail(cached.status());
-        tree = std::move(cached->tree);
-        cache_state = cached->hit ? "hit" : "miss";
-        cache_file = cached->path;
-        build_seconds = cached->build_seconds;
-        if (cached->hit) load_seconds = cached->load_seconds;
-        warnings.insert(warnings.end(), cached->warnings.begin(), cached->warnings.end());
-    } else {
-        const auto start = std::chrono::steady_clock::now();
-        Expected<ClusterTree> built = build_cluster_tree(scene, settings, &bar.progress());
-        if (!built) return fail(built.status());
-        tree = std::move(*built);
-        build_seconds = seconds_since(start);
+    Expected<HierarchyHandle> hierarchy =
+        prepare_hierarchy(*imported, settings, store ? &*store : nullptr, &bar.bake_progress());
+    if (!hierarchy) {
+        bar.finish();
+        return fail(hierarchy.status());
     }
+    const HierarchyInfo& prepared = info(**hierarchy);
+    const Scene& scene = solver_scene(**hierarchy);
+    const ClusterTree& tree = cluster_tree(**hierarchy);
+    const std::string cache_state = prepared.cache;
+    const std::string cache_file = prepared.location;
+    const double build_seconds = prepared.build_seconds;
+    std::optional<double> load_seconds;
+    if (prepared.cache == "hit") load_seconds = prepared.load_seconds;
+    std::vector<std::string> warnings = imported->warnings;
+    warnings.insert(warnings.end(), prepared.warnings.begin(), prepared.warnings.end());
 
     const ObjectCoherence coherence = object_coherence(scene, tree);
     std::vector<size_t> box_counts;
@@ -143,7 +129,9 @@ int run_hierarchy(Args& args) {
 
     nlohmann::json out;
     out["scene"] = o.scene;
-    out["triangles"] = scene.triangle_count();
+    out["triangles"] = imported->scene.triangle_count();
+    out["solver_triangles"] = scene.triangle_count();
+    out["double_sided_twins"] = prepared.twins;
     out["dropped_triangles"] = imported->dropped_triangles;
     out["objects"] = coherence.objects;
     out["nodes"] = tree.node_count();
@@ -156,7 +144,7 @@ int run_hierarchy(Args& args) {
     out["load_seconds"] = load_seconds ? nlohmann::json(*load_seconds) : nlohmann::json(nullptr);
     out["object_coherence"] = coherence.mean;
     out["object_coherence_triangle_weighted"] = coherence.triangle_weighted;
-    out["key"] = hex64(hierarchy_key(scene, settings));
+    out["key"] = hex64(prepared.key);
     out["warnings"] = warnings;
     if (!o.picture.empty()) {
         out["picture"] = o.picture;
@@ -170,8 +158,9 @@ int run_hierarchy(Args& args) {
         std::printf("%s\n", out.dump().c_str());
     } else {
         std::printf("scene              %s\n", o.scene.c_str());
-        std::printf("triangles          %zu (%zu dropped)\n", scene.triangle_count(),
-                    imported->dropped_triangles);
+        std::printf("triangles          %zu (%zu dropped, %zu double-sided twins)\n",
+                    imported->scene.triangle_count(), imported->dropped_triangles,
+                    prepared.twins);
         std::printf("objects            %u\n", coherence.objects);
         std::printf("nodes              %zu, depth %u\n", tree.node_count(), tree.max_depth());
         std::printf("sah cost           %.4f\n", sah_cost(tree));

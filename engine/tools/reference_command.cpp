@@ -96,7 +96,7 @@ int run_reference(Args& args) {
     Expected<std::vector<Probe>> probes = read_probes_file(o.probes);
     if (!probes) return fail(probes.status());
     ProgressBar bar(!o.quiet);
-    install_sigint_handler(bar.progress());
+    install_sigint_handler(bar.bake_progress());
     bool wrote = false;
     // A cancelled run leaves no output, whichever stage it stopped in.
     auto interrupted = [&] {
@@ -123,7 +123,6 @@ int run_reference(Args& args) {
     std::vector<std::string> warnings = imported->warnings;
     Expected<SceneLight> light = apply_scene_options(scene, o.scene, o.scene_options);
     if (!light) return failed(light.status());
-    if (Status s = check_scene_has_light(scene, light->sky, o.scene); !s) return failed(s);
 
     EmbreeDeviceOptions device;
     device.threads = o.threads;

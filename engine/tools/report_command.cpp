@@ -97,18 +97,18 @@ struct Options {
 struct Method {
     const char* name;
     const char* what;  // for report.md
-    RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
-    RadiositySettings::ClusterTransfer transfer = RadiositySettings::ClusterTransfer::kDirectional;
-    RadiositySettings::Iteration iteration = RadiositySettings::Iteration::kGaussSeidel;
-    RadiositySettings::InitialLinking linking = RadiositySettings::InitialLinking::kRootSelfLink;
-    bool no_sharp = false;  // RadiositySettings::ignore_sharp_changes
+    BakeSettings::Oracle oracle = BakeSettings::Oracle::kError;
+    BakeSettings::ClusterTransfer transfer = BakeSettings::ClusterTransfer::kDirectional;
+    BakeSettings::Iteration iteration = BakeSettings::Iteration::kGaussSeidel;
+    BakeSettings::InitialLinking linking = BakeSettings::InitialLinking::kRootSelfLink;
+    bool no_sharp = false;  // BakeSettings::sharp false
 
-    void apply(RadiositySettings& s) const {
+    void apply(BakeSettings& s) const {
         s.oracle = oracle;
         s.cluster_transfer = transfer;
         s.iteration = iteration;
         s.initial_linking = linking;
-        if (no_sharp) s.ignore_sharp_changes();
+        s.sharp = !no_sharp;
     }
 };
 // The product's method line, and its bakes read off the output mesh instead of gathered at the
@@ -123,22 +123,22 @@ constexpr const char* kBakedWhat =
 const Method kMethods[] = {
     {kProductLine.data(), "the product: error-driven oracle, directional clusters, Gauss-Seidel, "
                           "one root self-link"},
-    {"bf", "BF refinement instead of the error-driven oracle", RadiositySettings::Oracle::kBf},
+    {"bf", "BF refinement instead of the error-driven oracle", BakeSettings::Oracle::kBf},
     {"isotropic", "isotropic clusters (one average intensity and irradiance per cluster, "
                   "Smits et al. 1994) instead of directional transfer",
-     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kIsotropic},
+     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kIsotropic},
     {"jacobi", "Jacobi iteration (each sweep reads the last sweep's B) instead of Gauss-Seidel",
-     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
-     RadiositySettings::Iteration::kJacobi},
+     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
+     BakeSettings::Iteration::kJacobi},
     {"quadratic", "a link between every pair of input triangles to start, instead of the root's "
                   "self-link (scenes of at most 4096 triangles)",
-     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
-     RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kQuadratic},
+     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
+     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kQuadratic},
     {"no_sharp", "proportional energy normalisation and a hard minimum element area (the earlier "
                  "defaults, bake --no-sharp) instead of inherited-first normalisation and up to 2 "
                  "subdivisions below the minimum area where light changes sharply (radiosity.h)",
-     RadiositySettings::Oracle::kError, RadiositySettings::ClusterTransfer::kDirectional,
-     RadiositySettings::Iteration::kGaussSeidel, RadiositySettings::InitialLinking::kRootSelfLink,
+     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
+     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
      true},
 };
 
@@ -236,57 +236,57 @@ struct Row {
 
 struct Bake {
     double seconds = 0.0;  // build, solve and the gather at the probes
-    RadiosityStats stats;
+    BakeReport report;
     std::vector<Vec3f> probe_values;
-    size_t gather_rays = 0;
     // With `as_baked`: the values the GLB carries at the probes (the refined mesh's vertex fit),
-    // and the seconds of build, solve and that mesh.
+    // and the seconds of build, solve and the export of that mesh.
     std::vector<Vec3f> baked_values;
     double baked_seconds = 0.0;
 };
 
-// Build, visibility and solve, then the final gather at the probes: both timed, the placing of
-// the probes not. The probes need a bake's output sides: when `probes` is empty, place(sides)
-// fills it first. With `as_baked`, also the refined output mesh (timed on its own, after the
-// solve) and its values at the probes.
-Expected<Bake> bake(const Scene& input, const TwoSidedScene& two_sided, const Sky& sky,
-                    double eps, const Method& method, bool as_baked, std::vector<Probe>& probes,
+// The seconds of the named stages of a bake.
+double stage_seconds(const BakeReport& report, std::initializer_list<std::string_view> names) {
+    double total = 0.0;
+    for (const StageReport& stage : report.stages)
+        for (std::string_view name : names)
+            if (stage.name == name) total += stage.seconds;
+    return total;
+}
+
+// A bake through the bake API (clusterbake.h), the hierarchy built afresh each time (no store),
+// timed by its stages: build, visibility, solve and the final gather at the probes, not the
+// import or the export. The probes need a bake's output sides: when `probes` is empty, a bake
+// without probes places them first (untimed). With `as_baked`, the values the output mesh
+// carries at the probes too, timed with the export instead of the gather.
+Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, double eps,
+                    const Method& method, bool as_baked, std::vector<Probe>& probes,
                     const std::function<std::vector<Probe>(const std::vector<uint32_t>&)>& place,
-                    Progress& progress) {
-    const Scene& scene = two_sided.scene;
-    const auto start = std::chrono::steady_clock::now();
-    Expected<ClusterTree> tree = build_cluster_tree(scene, BuildSettings{}, &progress);
-    if (!tree) return tree.status();
-    Expected<std::unique_ptr<EmbreeVisibility>> visibility = EmbreeVisibility::create(scene);
-    if (!visibility) return visibility.status();
-    RadiositySettings settings;
+                    BakeProgress& progress) {
+    BakeSettings settings;
     settings.eps = eps;
     method.apply(settings);
-    settings.visibility = visibility->get();
-    settings.sky = &sky;
-    Expected<RadiositySolution> solution = solve_radiosity(scene, *tree, settings, &progress);
-    if (!solution) return solution.status();
-    if (Status s = (*visibility)->status(); !s) return s;
-    Bake out;
-    out.seconds = seconds_since(start);
-    out.stats = solution->stats;
-    const std::vector<uint32_t> sides = output_sides(two_sided, solution->triangle_irradiances());
-    if (probes.empty()) probes = place(sides);
-    if (as_baked) {
-        const auto mesh_start = std::chrono::steady_clock::now();
-        Expected<RefinedMesh> refined =
-            build_refined_mesh(input, *solution, root_elements(solution->elements, sides));
-        if (!refined) return refined.status();
-        out.baked_values =
-            evaluate_probes_on_refined_mesh(scene, *tree, *solution, *refined, probes).irradiance;
-        out.baked_seconds = out.seconds + seconds_since(mesh_start);
+    auto run = [&]() -> Expected<BakeResult> {
+        progress.restart();
+        Expected<HierarchyHandle> hierarchy =
+            prepare_hierarchy(imported, HierarchySettings{}, nullptr, &progress);
+        if (!hierarchy) return hierarchy.status();
+        return clusterbake::bake(imported, **hierarchy, lighting, settings, &progress);
+    };
+    if (probes.empty()) {
+        Expected<BakeResult> first = run();
+        if (!first) return first.status();
+        probes = place(first->output_side);
     }
-    // The probes' values are part of the answer, so their final gather counts in the time.
-    const auto gather_start = std::chrono::steady_clock::now();
-    const FinalGather gather(scene, *solution, visibility->get(), &sky);
-    out.probe_values = evaluate_probes(scene, *tree, *solution, probes, &gather).irradiance;
-    out.gather_rays = gather.rays();
-    out.seconds += seconds_since(gather_start);
+    settings.probes = probes;
+    settings.probes_on_output = as_baked;
+    Expected<BakeResult> result = run();
+    if (!result) return result.status();
+    Bake out;
+    out.report = std::move(result->report);
+    out.seconds = stage_seconds(out.report, {"build", "visibility", "solve", "probes"});
+    out.baked_seconds = stage_seconds(out.report, {"build", "visibility", "solve", "export"});
+    out.probe_values = std::move(result->probe_irradiance);
+    out.baked_values = std::move(result->probe_irradiance_output);
     return out;
 }
 
@@ -645,7 +645,7 @@ int run_report(Args& args, int argc, char** argv) {
     if (o.quiet) set_log_level(LogLevel::kError);
     const auto total_start = std::chrono::steady_clock::now();
     ProgressBar bar(!o.quiet);
-    install_sigint_handler(bar.progress());
+    install_sigint_handler(bar.bake_progress());
     std::vector<std::string> written;
     // A cancelled or failed run leaves none of its files behind (only those it wrote).
     auto remove_written = [&] {
@@ -665,20 +665,16 @@ int run_report(Args& args, int argc, char** argv) {
         return fail(s);
     };
 
-    bar.progress().report("import", 0.0);
-    Expected<ImportResult> imported = import_gltf_file(o.scene);
+    Expected<ImportedScene> imported = import_scene_file(o.scene);
     if (!imported) return failed(imported.status());
-    bar.progress().report("import", 1.0);
     if (bar.progress().cancelled()) return interrupted();
-    Scene& scene = imported->scene;
     std::vector<std::string> warnings = imported->warnings;
-    if (scene.triangle_count() == 0)
-        return failed(Status(StatusCode::kInvalidInput,
-                             o.scene + ": no triangles left to bake (" +
-                                 std::to_string(imported->dropped_triangles) + " dropped)"));
+    Expected<Lighting> lighting = lighting_of(o.scene_options);
+    if (!lighting) return failed(lighting.status());
+    // A lit copy: the probes avoid its emitters, and the path tracer traces it.
+    Scene scene = imported->scene;
     Expected<SceneLight> light = apply_scene_options(scene, o.scene, o.scene_options);
     if (!light) return failed(light.status());
-    if (Status s = check_scene_has_light(scene, light->sky, o.scene); !s) return failed(s);
     {
         std::error_code ec;
         std::filesystem::create_directories(o.out_dir, ec);
@@ -699,7 +695,7 @@ int run_report(Args& args, int argc, char** argv) {
     std::vector<const Method*> methods;
     for (const Method& method : kMethods) {
         if (!selected(o, method)) continue;
-        if (method.linking == RadiositySettings::InitialLinking::kQuadratic &&
+        if (method.linking == BakeSettings::InitialLinking::kQuadratic &&
             two_sided.scene.triangle_count() > RadiositySettings::kMaxQuadraticTriangles) {
             skipped.push_back(std::string("`") + method.name + "`: the scene has " +
                               std::to_string(two_sided.scene.triangle_count()) +
@@ -742,8 +738,8 @@ int run_report(Args& args, int argc, char** argv) {
             for (double eps : o.eps_list) {
                 // The product's line also reads the probes off its baked output mesh.
                 const bool as_baked = method->name == kProductLine;
-                Expected<Bake> b = bake(scene, two_sided, light->sky, eps, *method, as_baked,
-                                        probes, place, bar.progress());
+                Expected<Bake> b = bake(*imported, *lighting, eps, *method, as_baked, probes,
+                                        place, bar.bake_progress());
                 if (!b) return failed(b.status());
                 if (bar.progress().cancelled()) return interrupted();
                 if (round > 0) {
@@ -757,17 +753,17 @@ int run_report(Args& args, int argc, char** argv) {
                 row.method = method->name;
                 row.eps = eps;
                 row.seconds = b->seconds;
-                row.links = (long long)b->stats.links;
-                row.elements = (long long)b->stats.elements;
-                row.rays = b->stats.shadow_rays + b->stats.direct_rays + b->gather_rays;
+                row.links = (long long)b->report.links;
+                row.elements = (long long)b->report.elements;
+                row.rays = b->report.shadow_rays + b->report.direct_rays + b->report.probe_rays;
                 row.peak_mb = peak_rss_mb();
-                row.sweeps = (long long)b->stats.sweeps;
+                row.sweeps = (long long)b->report.sweeps;
                 row.values = std::move(b->probe_values);
                 if (as_baked) {
                     Row baked = row;
                     baked.method = kBakedLine;
                     baked.seconds = b->baked_seconds;
-                    baked.rays = b->stats.shadow_rays + b->stats.direct_rays;
+                    baked.rays = b->report.shadow_rays + b->report.direct_rays;
                     baked.values = std::move(b->baked_values);
                     rows.push_back(std::move(row));
                     rows.push_back(std::move(baked));

@@ -3,6 +3,10 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
+
+#include "clusterbake/lit_scene.h"
 
 namespace clusterbake::cli {
 
@@ -89,52 +93,34 @@ bool parse_scene_option(const std::string& arg, Args& args, SceneOptions& o, Sta
     return true;
 }
 
-Expected<SceneLight> apply_scene_options(Scene& scene, const std::string& scene_path,
-                                         const SceneOptions& o) {
-    for (const EmissionOverride& e : o.emission) {
-        bool found = false;
-        for (Material& m : scene.materials) {
-            if (m.name != e.material) continue;
-            m.emission = e.radiance;
-            found = true;
-        }
-        if (!found) {
-            std::string names;
-            for (const Material& m : scene.materials)
-                if (!m.name.empty()) names += (names.empty() ? "" : ", ") + m.name;
-            return Status(StatusCode::kInvalidInput,
-                          "--emission: " + scene_path + " has no material named '" + e.material +
-                              "' (materials: " + (names.empty() ? "none named" : names) + ")");
-        }
-    }
-    for (Material& m : scene.materials) m.emission = m.emission * o.emission_scale;
-    SceneLight light;
+Expected<Lighting> lighting_of(const SceneOptions& o) {
+    Lighting lighting;
+    for (const EmissionOverride& e : o.emission) lighting.emission.push_back({e.material, e.radiance});
+    lighting.emission_scale = o.emission_scale;
+    if (o.has_sky) lighting.sky = o.sky;
     if (!o.sky_exr.empty()) {
-        Expected<Sky> sky = Sky::load_exr(o.sky_exr);
-        if (!sky) return sky.status();
-        light.sky = std::move(*sky);
-        if (o.has_sky) {
-            std::vector<Vec3f> texels = light.sky.texels();
-            for (Vec3f& t : texels) t = t * o.sky;
-            light.sky = Sky::map(light.sky.width(), light.sky.height(), std::move(texels));
-        }
-    } else if (o.has_sky) {
-        light.sky = Sky::constant(o.sky);
+        std::ifstream in(o.sky_exr, std::ios::binary);
+        if (!in) return Status(StatusCode::kInvalidInput, "--sky-exr: cannot open " + o.sky_exr);
+        lighting.sky_exr.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+        if (in.bad())
+            return Status(StatusCode::kIoError, "--sky-exr: cannot read " + o.sky_exr);
+        if (lighting.sky_exr.empty())
+            return Status(StatusCode::kInvalidInput, "--sky-exr: " + o.sky_exr + " is empty");
     }
-    return light;
+    return lighting;
 }
 
-Status check_scene_has_light(const Scene& scene, const Sky& sky, const std::string& scene_path) {
-    if (sky.emits()) return Status::ok();
-    for (size_t t = 0; t < scene.triangle_count(); ++t)
-        if (max_component(scene.materials[scene.material[t]].emission) > 0.0f) return Status::ok();
-    for (const PunctualLight& l : scene.lights)
-        if (l.intensity > 0.0f && max_component(l.color) > 0.0f) return Status::ok();
-    return Status(StatusCode::kInvalidInput,
-                  scene_path +
-                      ": no light: no emissive material, no KHR_lights_punctual light and no "
-                      "sky; add light with --emission NAME=R,G,B (naming a material of the "
-                      "scene), --sky R,G,B or --sky-exr FILE");
+Expected<SceneLight> apply_scene_options(Scene& scene, const std::string& scene_path,
+                                         const SceneOptions& o) {
+    Expected<Lighting> lighting = lighting_of(o);
+    if (!lighting) return lighting.status();
+    auto located = [&](const Status& s) {
+        return Status(s.code(), scene_path + ": " + s.message());
+    };
+    if (Status s = validate(*lighting, scene); !s) return located(s);
+    Expected<Sky> sky = apply_lighting(*lighting, scene);
+    if (!sky) return located(sky.status());
+    return SceneLight{std::move(*sky)};
 }
 
 }  // namespace clusterbake::cli

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "cli.h"
+#include "clusterbake/clusterbake.h"
 #include "clusterbake/scene.h"
 #include "clusterbake/sky.h"
 #include "clusterbake/status.h"
@@ -35,17 +36,17 @@ extern const std::string_view kSceneOptionsUsage;  // for commands beside bake
 // true (a bad value sets `error`); otherwise returns false and touches nothing.
 bool parse_scene_option(const std::string& arg, Args& args, SceneOptions& options, Status& error);
 
-// Applies the emission overrides and scale to `scene` and builds its sky. kInvalidInput naming
-// a material that no name matches (listing the names there are); the sky file's errors.
+// The Lighting these options describe (clusterbake.h), the sky map's file read.
+Expected<Lighting> lighting_of(const SceneOptions& options);
+
+// Applies the emission overrides and scale to `scene` and builds its sky (lit_scene.h), for
+// the commands that work on a Scene of their own (reference, report). kInvalidInput, prefixed
+// by the scene's path, for a material that no name matches and for a scene without any light.
 struct SceneLight {
     Sky sky;
 };
 Expected<SceneLight> apply_scene_options(Scene& scene, const std::string& scene_path,
                                          const SceneOptions& options);
-
-// kInvalidInput with a message saying how to add light when the scene has none: no emissive
-// triangle, no punctual light, no sky.
-Status check_scene_has_light(const Scene& scene, const Sky& sky, const std::string& scene_path);
 
 // A finite number in [lo, hi], or in (lo, hi] when lo_open; the message names `what`.
 Expected<double> parse_number(std::string_view text, std::string_view what, double lo, double hi,

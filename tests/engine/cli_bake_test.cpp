@@ -218,6 +218,65 @@ TEST_F(CliBake, CacheHitSkipsTheBuildAndRadianceOutput) {
     }
 }
 
+// `hierarchy --cache-dir` and `bake --cache-dir` share one file even when every material is
+// doubleSided: both build the hierarchy over the solver's geometry, twins included.
+TEST_F(CliBake, HierarchyAndBakeShareTheCacheFileOfADoubleSidedScene) {
+    const fs::path scene =
+        fs::path(CLUSTERBAKE_SHARED_SCENES) / "cornell_box_mcguire" / "CornellBox-Original.gltf";
+    if (!fs::is_regular_file(scene)) GTEST_SKIP() << "shared scene missing: " << scene;
+    const fs::path cache = path("cache");
+    const ProcessResult h = run({"hierarchy", scene.string(), "--cache-dir", cache.string(),
+                                 "--json", "--quiet"});
+    ASSERT_EQ(h.exit_code, 0) << describe(h);
+    const json hierarchy = json::parse(h.out);
+    EXPECT_EQ(hierarchy["cache"], "miss");
+    EXPECT_GT(hierarchy["double_sided_twins"].get<uint64_t>(), 0u);
+    const fs::path out = path("out.glb");
+    const fs::path report_file = path("report.json");
+    const ProcessResult b =
+        run({"bake", scene.string(), "-o", out.string(), "--emission", "Light=17,12,4", "--eps",
+             "0.1", "--cache-dir", cache.string(), "--report", report_file.string(), "--quiet"});
+    ASSERT_EQ(b.exit_code, 0) << describe(b);
+    const json report = load_json(report_file);
+    EXPECT_EQ(report["hierarchy_cache"], "hit") << report.dump();
+    const json* load = find_stage(report, "load");
+    ASSERT_NE(load, nullptr);
+    EXPECT_TRUE(contains((*load)["why"].get<std::string>(),
+                         hierarchy["cache_file"].get<std::string>()))
+        << load->dump() << " vs " << hierarchy["cache_file"];
+}
+
+// Output paths are checked before any work: none may be the input, and their directories must
+// exist; nothing is built or written when one is wrong.
+TEST_F(CliBake, BadOutputPathsFailBeforeAnyWork) {
+    fs::path scene;
+    ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
+    const std::string before = read_text(scene);
+    const fs::path cache = path("cache");
+    struct Case {
+        std::vector<std::string> flags;
+        const char* message;
+    };
+    const Case cases[] = {
+        {{"-o", scene.string()}, "is the input scene"},
+        {{"-o", path("no such dir/out.glb").string()}, "does not exist"},
+        {{"-o", path("out.glb").string(), "--report", path("missing/r.json").string()},
+         "--report"},
+        {{"-o", path("out.glb").string(), "--preview", path("out.glb").string()},
+         "also given to -o"},
+    };
+    for (const Case& c : cases) {
+        std::vector<std::string> args{"bake", scene.string(), "--cache-dir", cache.string()};
+        args.insert(args.end(), c.flags.begin(), c.flags.end());
+        const ProcessResult r = run(args);
+        EXPECT_EQ(r.exit_code, 2) << describe(r);
+        EXPECT_TRUE(contains(r.err, c.message)) << r.err;
+        EXPECT_FALSE(fs::exists(cache)) << "work was done before the paths were checked";
+        EXPECT_FALSE(fs::exists(path("out.glb")));
+    }
+    EXPECT_EQ(read_text(scene), before) << "the input was changed";
+}
+
 TEST_F(CliBake, NoLightIsBadInputBeforeAnyWork) {
     fs::path scene;
     ASSERT_NO_FATAL_FAILURE(cornell_box(scene));

@@ -482,7 +482,11 @@ TEST_F(CliSharedScene, CornellBox) {
     ASSERT_NO_FATAL_FAILURE(expect_contract_keys(j));
     EXPECT_EQ(j["triangles"].get<uint64_t>(), 32u);  // ../shared/scenes/README.md
     EXPECT_EQ(j["dropped_triangles"].get<uint64_t>(), 0u);
-    EXPECT_EQ(j["nodes"].get<uint64_t>(), 63u);
+    // Every material is doubleSided: the hierarchy is the solver's, over each triangle and its
+    // twin (two_sided.h), as a bake builds it.
+    EXPECT_EQ(j["double_sided_twins"].get<uint64_t>(), 32u);
+    EXPECT_EQ(j["solver_triangles"].get<uint64_t>(), 64u);
+    EXPECT_EQ(j["nodes"].get<uint64_t>(), 127u);
 }
 
 using CliSample = CliTest;

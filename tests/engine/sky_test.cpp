@@ -142,7 +142,12 @@ TEST_F(SkyExr, Errors) {
     std::ofstream(text) << "hello";
     Expected<Sky> garbage = Sky::load_exr(text);
     ASSERT_FALSE(garbage);
-    EXPECT_EQ(garbage.status().code(), StatusCode::kIoError);
+    EXPECT_EQ(garbage.status().code(), StatusCode::kInvalidInput) << "a file that is not EXR is bad input";
+    const uint8_t truncated[] = {0x76, 0x2f, 0x31, 0x01, 0x02};  // the EXR magic, then nothing
+    Expected<Sky> cut = Sky::decode_exr(truncated, "upload");
+    ASSERT_FALSE(cut);
+    EXPECT_EQ(cut.status().code(), StatusCode::kInvalidInput);
+    EXPECT_NE(cut.status().message().find("upload"), std::string::npos) << cut.status().message();
 
     const std::string negative = write("negative.exr", 4, 2, [](int u, int v) {
         return u == 2 && v == 1 ? Vec3f(1.0f, -1.0f, 1.0f) : Vec3f(1.0f);

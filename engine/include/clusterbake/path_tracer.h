@@ -56,7 +56,7 @@
 // Embree filter. Shadow rays to a point y on an emitter end e(y) above it, on the side facing
 // the ray; shadow rays to a point light stop e short of it (a lamp mounted on a ceiling shines).
 //
-// Probes (probes.h: position and normal, e.g. from read_probes_file) are evaluated at the probe
+// Probes (probe.h: position and normal, e.g. from read_probes_file) are evaluated at the probe
 // point itself with the probe normal: a probe placed on a surface gets that surface's H. The
 // probe's rays start at x + e(x) n. A probe touching another surface has no single answer and
 // is EXCLUDED (ReferenceValue::excluded, NaN values) by this rule, on the segment along n from
@@ -79,7 +79,7 @@
 #include <vector>
 
 #include "clusterbake/embree_device.h"
-#include "clusterbake/probes.h"
+#include "clusterbake/probe.h"
 #include "clusterbake/progress.h"
 #include "clusterbake/scene.h"
 #include "clusterbake/sky.h"

@@ -23,6 +23,7 @@
 #include "clusterbake/cluster_tree.h"
 #include "clusterbake/element_hierarchy.h"
 #include "clusterbake/final_gather.h"
+#include "clusterbake/probe.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/refined_mesh.h"
 #include "clusterbake/scene.h"
@@ -30,11 +31,6 @@
 #include "clusterbake/vec.h"
 
 namespace clusterbake {
-
-struct Probe {
-    Vec3d position{};
-    Vec3d normal{0, 0, 1};  // unit length (the parser normalizes it)
-};
 
 // Parses probe CSV text. `name` prefixes every error, with the 1-based line number:
 // "probes.csv:7: expected 6 numbers, got 5". kInvalidInput for a wrong field count, a field that

@@ -17,6 +17,8 @@
 //             the centre along +Z. Texels are looked up nearest, no filtering.
 #pragma once
 
+#include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -35,6 +37,8 @@ public:
     // cannot be read, kInvalidInput for a non-finite or negative texel (located by pixel) or an
     // image smaller than 2 x 1.
     static Expected<Sky> load_exr(const std::string& path);
+    // The same from the file's bytes; `name` is what messages call it.
+    static Expected<Sky> decode_exr(std::span<const uint8_t> bytes, const std::string& name);
     // A map from texels in memory (row-major, row 0 = zenith); for tests. CHECKs the size.
     static Sky map(int width, int height, std::vector<Vec3f> texels);
 
