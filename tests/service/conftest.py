@@ -1,0 +1,142 @@
+"""Fixtures for the service tests: the real clusterbake-server binary on a free loopback port.
+
+The binary is $CLUSTERBAKE_SERVER, or build/clusterbake-server in the repository this file is
+in. Each server gets its own cache directory under pytest's tmp_path unless a test gives one
+(restarts share theirs), is started with --port 0, and is ready once it has printed its
+"listening on" line; it is stopped (SIGTERM, then SIGKILL) after the test.
+"""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import requests
+
+REPO = Path(__file__).resolve().parents[2]
+SERVER_BINARY = Path(os.environ.get("CLUSTERBAKE_SERVER", REPO / "build" / "clusterbake-server"))
+SHARED_SCENES = REPO.parent / "shared" / "scenes"
+LISTENING = re.compile(r"clusterbake-server: listening on (http://\S+):(\d+)")
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+class Server:
+    """One running clusterbake-server process and its log (stderr lines, kept in order)."""
+
+    def __init__(self, cache_dir, args=(), start_timeout=30.0):
+        if not SERVER_BINARY.exists():
+            raise RuntimeError(f"{SERVER_BINARY} does not exist: build the clusterbake-server "
+                               "target first, or set CLUSTERBAKE_SERVER")
+        self.cache_dir = Path(cache_dir)
+        self.args = list(args)
+        self.lines = []
+        self._lock = threading.Lock()
+        self._ready = threading.Event()
+        self.base_url = None
+        self.process = subprocess.Popen(
+            [str(SERVER_BINARY), "--port", "0", "--cache-dir", str(self.cache_dir), *self.args],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        self._reader = threading.Thread(target=self._read_log, daemon=True)
+        self._reader.start()
+        if not self._ready.wait(start_timeout):
+            self.kill()
+            raise RuntimeError("the server did not print its listening line:\n" + self.log())
+
+    def _read_log(self):
+        for raw in self.process.stderr:
+            line = raw.decode("utf-8", "replace").rstrip("\n")
+            with self._lock:
+                self.lines.append(line)
+            match = LISTENING.search(line)
+            if match and not self._ready.is_set():
+                self.base_url = f"{match.group(1)}:{match.group(2)}"
+                self.port = int(match.group(2))
+                self._ready.set()
+
+    @property
+    def pid(self):
+        return self.process.pid
+
+    # A new connection per request (no shared Session): tests call from many threads at once.
+    def url(self, path):
+        return self.base_url + path
+
+    def get(self, path, **kw):
+        kw.setdefault("timeout", 60)
+        return requests.get(self.url(path), **kw)
+
+    def post(self, path, **kw):
+        kw.setdefault("timeout", 120)
+        return requests.post(self.url(path), **kw)
+
+    def delete(self, path, **kw):
+        kw.setdefault("timeout", 60)
+        return requests.delete(self.url(path), **kw)
+
+    def log(self):
+        with self._lock:
+            return "\n".join(self.lines)
+
+    def peak_rss_kb(self):
+        """VmHWM of the running server, kB (Linux)."""
+        with open(f"/proc/{self.pid}/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+        return None
+
+    def healthy(self):
+        response = requests.get(self.url("/healthz"), timeout=10)
+        return response.status_code == 200 and response.json() == {"status": "ok"}
+
+    def stop(self, sig=signal.SIGTERM, timeout=20.0):
+        """Sends `sig` and waits; the exit code (SIGKILL after `timeout`)."""
+        if self.process.poll() is None:
+            self.process.send_signal(sig)
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self._reader.join(5)
+        return self.process.returncode
+
+    def kill(self):
+        return self.stop(signal.SIGKILL)
+
+
+@pytest.fixture
+def start_server(tmp_path):
+    """A factory: start_server(*flags, cache_dir=None) -> Server, all stopped after the test."""
+    servers = []
+
+    def start(*args, cache_dir=None):
+        server = Server(cache_dir or tmp_path / f"cache{len(servers)}", args)
+        servers.append(server)
+        return server
+
+    yield start
+    for server in servers:
+        server.stop()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """A server shared by a test module: 2 workers, a 2 MiB upload cap."""
+    instance = Server(tmp_path_factory.mktemp("cache"), ["--workers", "2", "--max-upload-mb", "2"])
+    yield instance
+    code = instance.stop()
+    assert code == 0, "the server did not stop cleanly on SIGTERM:\n" + instance.log()[-4000:]
+
+
+@pytest.fixture(scope="session")
+def shared_scenes():
+    if not SHARED_SCENES.is_dir():
+        pytest.skip(f"{SHARED_SCENES} is absent: the shared scenes are not on this machine")
+    return SHARED_SCENES
