@@ -1,0 +1,294 @@
+// The bake API (clusterbake.h): a bake from bytes to GLB, the same bytes alone and beside
+// another bake, per-job threads, the options' JSON and its errors by key, the one light rule,
+// the store (miss, hit, a damaged file rebuilt), progress and cancellation.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "clusterbake/clusterbake.h"
+#include "clusterbake/gltf_scene_writer.h"
+#include "clusterbake/scene_generators.h"
+
+namespace clusterbake {
+namespace {
+
+namespace fs = std::filesystem;
+
+ImportedScene import_generated(const Scene& scene, const std::string& name = "generated") {
+    Expected<std::vector<uint8_t>> glb = scene_to_glb(scene);
+    EXPECT_TRUE(glb) << glb.status().to_string();
+    ImportSettings settings;
+    settings.name = name;
+    settings.untrusted = true;
+    Expected<ImportedScene> imported = import_scene(*glb, settings);
+    EXPECT_TRUE(imported) << imported.status().to_string();
+    return std::move(*imported);
+}
+
+class TempDir {
+public:
+    TempDir() {
+        path_ = fs::temp_directory_path() /
+                ("clusterbake api " + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+                 "-" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(path_);
+        fs::create_directories(path_);
+    }
+    ~TempDir() {
+        std::error_code ec;
+        fs::remove_all(path_, ec);
+    }
+    const fs::path& path() const { return path_; }
+
+private:
+    fs::path path_;
+};
+
+BakeSettings coarse() {
+    BakeSettings s;
+    s.eps = 0.05;
+    return s;
+}
+
+TEST(BakeApi, BakesAGeneratedSceneFromBytesToAGlb) {
+    const ImportedScene scene = import_generated(make_cornell_box());
+    Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr);
+    ASSERT_TRUE(hierarchy) << hierarchy.status().to_string();
+    EXPECT_EQ(info(**hierarchy).cache, "off");
+    BakeSettings settings = coarse();
+    settings.preview = true;
+    Expected<BakeResult> baked = bake(scene, **hierarchy, Lighting{}, settings);
+    ASSERT_TRUE(baked) << baked.status().to_string();
+    ASSERT_GE(baked->glb.size(), 12u);
+    EXPECT_EQ(std::string(baked->glb.begin(), baked->glb.begin() + 4), "glTF");
+    ASSERT_GE(baked->preview_png.size(), 8u);
+    EXPECT_EQ(baked->preview_png[1], 'P');  // \x89PNG
+    EXPECT_TRUE(baked->preview_exr.empty()) << "an EXR was not asked for";
+    EXPECT_GT(baked->report.links, 0u);
+    EXPECT_EQ(baked->report.triangles, scene.scene.triangle_count());
+    const nlohmann::json report = nlohmann::json::parse(report_json(baked->report));
+    for (const char* key : {"scene", "triangles", "stages", "links", "elements", "eps", "oracle",
+                            "mesh", "output", "hierarchy_cache", "seconds", "warnings"})
+        EXPECT_TRUE(report.contains(key)) << key;
+    EXPECT_EQ(report["scene"], "generated");
+    EXPECT_EQ(report["eps"].get<double>(), 0.05);
+}
+
+// The server runs bakes side by side: each must give the bytes it gives alone, whatever its
+// thread count.
+TEST(BakeApi, TwoBakesAtOnceGiveTheBytesOfEachAlone) {
+    const ImportedScene room = import_generated(make_cornell_box(), "room");
+    const ImportedScene furnished = import_generated(make_furnished_room(1), "furnished");
+    Expected<HierarchyHandle> h1 = prepare_hierarchy(room, {}, nullptr);
+    Expected<HierarchyHandle> h2 = prepare_hierarchy(furnished, {}, nullptr);
+    ASSERT_TRUE(h1 && h2);
+    BakeSettings one_thread = coarse();
+    one_thread.eps = 0.3;  // a second or two each
+    one_thread.threads = 1;
+    BakeSettings two_threads = one_thread;
+    two_threads.threads = 2;
+    Lighting sky;
+    sky.sky = Vec3f(0.2f, 0.3f, 0.5f);
+    Expected<BakeResult> alone1 = bake(room, **h1, Lighting{}, one_thread);
+    Expected<BakeResult> alone2 = bake(furnished, **h2, sky, two_threads);
+    ASSERT_TRUE(alone1 && alone2);
+    Expected<BakeResult> together1 = Status(StatusCode::kInternal, "not run");
+    Expected<BakeResult> together2 = Status(StatusCode::kInternal, "not run");
+    std::thread a([&] { together1 = bake(room, **h1, Lighting{}, two_threads); });
+    std::thread b([&] { together2 = bake(furnished, **h2, sky, one_thread); });
+    a.join();
+    b.join();
+    ASSERT_TRUE(together1 && together2);
+    EXPECT_TRUE(alone1->glb == together1->glb) << "the Cornell box differs beside another bake";
+    EXPECT_TRUE(alone2->glb == together2->glb) << "the furnished room differs beside another bake";
+}
+
+TEST(BakeApi, OptionsJsonNamesTheFailingKey) {
+    Expected<BakeOptions> ok = parse_bake_options(
+        R"({"eps": 0.1, "oracle": "bf", "mesh": "original", "sky": [1, 2, 3],
+            "emission": {"Light": [17, 12, 4]}, "threads": 2, "probes": [[0, 1, 0, 0, 2, 0]]})");
+    ASSERT_TRUE(ok) << ok.status().to_string();
+    EXPECT_EQ(ok->settings.eps, 0.1);
+    EXPECT_EQ(ok->settings.oracle, BakeSettings::Oracle::kBf);
+    EXPECT_EQ(ok->settings.mesh, BakeSettings::Mesh::kOriginal);
+    EXPECT_EQ(ok->settings.threads, 2u);
+    ASSERT_TRUE(ok->lighting.sky.has_value());
+    EXPECT_EQ(*ok->lighting.sky, Vec3f(1, 2, 3));
+    ASSERT_EQ(ok->lighting.emission.size(), 1u);
+    EXPECT_EQ(ok->lighting.emission[0].material, "Light");
+    ASSERT_EQ(ok->settings.probes.size(), 1u);
+    EXPECT_EQ(ok->settings.probes[0].normal.y, 1.0) << "the normal is normalised";
+
+    struct Case {
+        const char* json;
+        const char* names;
+    };
+    const Case bad[] = {
+        {R"({"epsilon": 0.1})", "epsilon"},
+        {R"({"eps": "fine"})", "eps"},
+        {R"({"eps": 0})", "eps"},
+        {R"({"eps": 2})", "eps"},
+        {R"({"oracle": "magic"})", "oracle"},
+        {R"({"sky": [1, 2]})", "sky"},
+        {R"({"sky": [1, -2, 3]})", "sky"},
+        {R"({"threads": 1.5})", "threads"},
+        {R"({"emission": {"Light": "bright"}})", "Light"},
+        {R"({"probes": [[0, 0, 0, 0, 0, 0]]})", "probes[0]"},
+        {R"({"sharp": 1})", "sharp"},
+        {R"([1, 2])", "options"},
+        {R"({"eps": 0.1)", "JSON"},
+    };
+    for (const Case& c : bad) {
+        SCOPED_TRACE(c.json);
+        Expected<BakeOptions> r = parse_bake_options(c.json);
+        ASSERT_FALSE(r);
+        EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
+        EXPECT_NE(r.status().message().find(c.names), std::string::npos) << r.status().message();
+    }
+    // Every key the table lists is one the parser takes.
+    for (const SettingKey& key : bake_setting_keys()) {
+        const std::string probe = "{\"" + std::string(key.key) + "\": null}";
+        Expected<BakeOptions> r = parse_bake_options(probe);
+        ASSERT_FALSE(r) << key.key;  // null is the wrong type for every key
+        EXPECT_EQ(r.status().message().find("unknown option"), std::string::npos) << key.key;
+    }
+}
+
+TEST(BakeApi, LightingHasOneRuleForAnyLight) {
+    Scene dark = make_cornell_box();
+    for (Material& m : dark.materials) m.emission = Vec3f(0.0f);
+    const ImportedScene scene = import_generated(dark);
+    const Status none = validate(Lighting{}, scene.scene);
+    EXPECT_EQ(none.code(), StatusCode::kInvalidInput);
+    EXPECT_NE(none.message().find("no light"), std::string::npos) << none.message();
+    Lighting sky;
+    sky.sky = Vec3f(1.0f);
+    EXPECT_TRUE(validate(sky, scene.scene));
+    Lighting zero_sky;
+    zero_sky.sky = Vec3f(0.0f);
+    EXPECT_FALSE(validate(zero_sky, scene.scene)) << "a black sky is no light";
+    Lighting unknown;
+    unknown.emission.push_back({"no such material", Vec3f(1.0f)});
+    const Status named = validate(unknown, scene.scene);
+    EXPECT_NE(named.message().find("no such material"), std::string::npos) << named.message();
+    // The bake applies the same rule before any work.
+    Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr);
+    ASSERT_TRUE(hierarchy);
+    Expected<BakeResult> baked = bake(scene, **hierarchy, Lighting{}, coarse());
+    ASSERT_FALSE(baked);
+    EXPECT_EQ(baked.status().code(), StatusCode::kInvalidInput);
+}
+
+TEST(BakeApi, StoreMissHitAndADamagedFileRebuilt) {
+    TempDir dir;
+    DirectoryStore store((dir.path() / "cache").string());
+    const ImportedScene scene = import_generated(make_cornell_box());
+    Expected<HierarchyHandle> first = prepare_hierarchy(scene, {}, &store);
+    ASSERT_TRUE(first) << first.status().to_string();
+    EXPECT_EQ(info(**first).cache, "miss");
+    Expected<HierarchyHandle> second = prepare_hierarchy(scene, {}, &store);
+    ASSERT_TRUE(second);
+    EXPECT_EQ(info(**second).cache, "hit");
+    EXPECT_TRUE(info(**second).warnings.empty());
+    // Flip a byte in the middle of the file: detected, reported, rebuilt, rewritten.
+    const std::string file = info(**second).location;
+    {
+        std::fstream f(file, std::ios::in | std::ios::out | std::ios::binary);
+        f.seekp(std::streamoff(fs::file_size(file) / 2));
+        f.put('\x5a');
+    }
+    Expected<HierarchyHandle> third = prepare_hierarchy(scene, {}, &store);
+    ASSERT_TRUE(third) << third.status().to_string();
+    EXPECT_EQ(info(**third).cache, "miss");
+    ASSERT_EQ(info(**third).warnings.size(), 1u);
+    EXPECT_NE(info(**third).warnings[0].find("damaged"), std::string::npos);
+    Expected<HierarchyHandle> fourth = prepare_hierarchy(scene, {}, &store);
+    ASSERT_TRUE(fourth);
+    EXPECT_EQ(info(**fourth).cache, "hit") << "the rebuilt file was not stored again";
+    // Names that would leave the directory are refused.
+    EXPECT_FALSE(store.put("../escape", std::vector<uint8_t>{1}));
+    EXPECT_FALSE(store.get("a/b"));
+}
+
+TEST(BakeApi, ProgressMovesForwardAndEndsDone) {
+    const ImportedScene scene = import_generated(make_cornell_box());
+    std::vector<ProgressSnapshot> seen;
+    BakeProgress progress([&](const ProgressSnapshot& s) { seen.push_back(s); });
+    Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr, &progress);
+    ASSERT_TRUE(hierarchy);
+    ASSERT_TRUE(bake(scene, **hierarchy, Lighting{}, coarse(), &progress));
+    ASSERT_FALSE(seen.empty());
+    double last = 0.0;
+    bool solve_seen = false;
+    for (const ProgressSnapshot& s : seen) {
+        EXPECT_GE(s.fraction, last) << s.stage << "/" << s.detail;
+        EXPECT_GE(s.stage_fraction, 0.0);
+        EXPECT_LE(s.stage_fraction, 1.0);
+        last = s.fraction;
+        solve_seen |= s.stage == "solve" && s.stage_fraction > 0.0;
+    }
+    EXPECT_TRUE(solve_seen) << "the solve never reported";
+    EXPECT_EQ(progress.snapshot().stage, "done");
+    EXPECT_EQ(progress.snapshot().fraction, 1.0);
+    EXPECT_EQ(progress.snapshot().eta_seconds, 0.0);
+}
+
+TEST(BakeApi, ACancelStopsTheBakeWithinASecond) {
+    const ImportedScene scene = import_generated(make_furnished_room(4));
+    Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr);
+    ASSERT_TRUE(hierarchy);
+    BakeProgress progress;
+    BakeSettings fine;  // the default eps: tens of seconds on this room
+    Expected<BakeResult> result = Status(StatusCode::kInternal, "not run");
+    std::atomic<bool> running{true};
+    std::thread worker([&] {
+        result = bake(scene, **hierarchy, Lighting{}, fine, &progress);
+        running = false;
+    });
+    // Cancel once the solve is under way, then time how long the bake takes to return.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (progress.snapshot().stage != "solve" && running &&
+           std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const auto cancel_time = std::chrono::steady_clock::now();
+    progress.cancel();
+    worker.join();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - cancel_time).count();
+    ASSERT_FALSE(result) << "the bake finished before the cancel";
+    EXPECT_EQ(result.status().code(), StatusCode::kCancelled);
+    EXPECT_LT(seconds, 1.0) << "the bake took " << seconds << " s to stop";
+    EXPECT_TRUE(progress.snapshot().cancelled);
+}
+
+TEST(BakeApi, ImportRefusesAnEmptySceneAndKeepsTheBytes) {
+    ImportSettings settings;
+    settings.name = "upload";
+    settings.untrusted = true;
+    Expected<ImportedScene> garbage = import_scene({'n', 'o', 'p', 'e'}, settings);
+    ASSERT_FALSE(garbage);
+    EXPECT_EQ(garbage.status().code(), StatusCode::kInvalidInput);
+    Expected<std::vector<uint8_t>> glb = scene_to_glb(make_cornell_box());
+    ASSERT_TRUE(glb);
+    Expected<ImportedScene> scene = import_scene(*glb, settings);
+    ASSERT_TRUE(scene);
+    ASSERT_TRUE(scene->original);
+    EXPECT_TRUE(*scene->original == *glb);
+    settings.max_bytes = glb->size() - 1;
+    Expected<ImportedScene> big = import_scene(*glb, settings);
+    ASSERT_FALSE(big);
+    EXPECT_EQ(big.status().code(), StatusCode::kTooLarge);
+}
+
+}  // namespace
+}  // namespace clusterbake
