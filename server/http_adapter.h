@@ -66,7 +66,8 @@ struct HttpServerSettings {
     unsigned threads = 8;              // connections handled at once
     size_t payload_max_bytes = 64 << 20;  // bodies over this are refused with 413 unread
     int read_timeout_s = 30, write_timeout_s = 60;
-    int keep_alive_timeout_s = 5;
+    // Short: an idle keep-alive connection holds its thread, and a stop waits for it.
+    int keep_alive_timeout_s = 2;
 };
 
 class HttpServer {

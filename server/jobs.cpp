@@ -47,7 +47,12 @@ std::string new_job_id() {
 // ---- Job ---------------------------------------------------------------------------------------
 
 Job::Job(std::string id, BakeInput input)
-    : id_(std::move(id)), input_(std::move(input)), created_(Clock::now()) {}
+    : id_(std::move(id)),
+      scene_id_(input.scene_id),
+      input_(std::move(input)),
+      created_(Clock::now()) {}
+
+void Job::release_input() { input_ = BakeInput{}; }
 
 JobState Job::state() const {
     const std::lock_guard<std::mutex> lock(mutex_);
@@ -156,15 +161,20 @@ nlohmann::json Job::status_json() const {
                              {"error", error_ ? error_->to_json() : nlohmann::json(nullptr)},
                              {"queue_seconds", queued_for},
                              {"run_seconds", ran_for}};
-    if (!input_.scene_id.empty()) status["scene_id"] = input_.scene_id;
+    if (!scene_id_.empty()) status["scene_id"] = scene_id_;
     return status;
 }
 
 // ---- InProcessQueue ----------------------------------------------------------------------------
 
 InProcessQueue::InProcessQueue(QueueSettings settings, JobRunner runner, Metrics* metrics)
-    : settings_(settings), runner_(std::move(runner)), metrics_(metrics) {
-    for (unsigned i = 0; i < std::max(1u, settings_.workers); ++i)
+    : settings_([&] {
+          settings.workers = std::max(1u, settings.workers);
+          return settings;
+      }()),
+      runner_(std::move(runner)),
+      metrics_(metrics) {
+    for (unsigned i = 0; i < settings_.workers; ++i)
         workers_.emplace_back([this] { work(); });
     watchdog_ = std::thread([this] { watch(); });
 }
@@ -175,7 +185,7 @@ Admission InProcessQueue::submit(std::shared_ptr<Job> job) {
     {
         const std::lock_guard<std::mutex> lock(mutex_);
         if (stopping_) return Admission::kShuttingDown;
-        if (pending_.size() >= settings_.max_queue) {
+        if (at_capacity()) {
             if (metrics_) metrics_->count_rejected();
             return Admission::kQueueFull;
         }
@@ -225,7 +235,13 @@ bool InProcessQueue::cancel_or_forget(const std::string& id) {
 
 bool InProcessQueue::full() const {
     const std::lock_guard<std::mutex> lock(mutex_);
-    return pending_.size() >= settings_.max_queue;
+    return at_capacity();
+}
+
+bool InProcessQueue::at_capacity() const {
+    // Counting the running jobs too means --max-queue 0 still runs a job when a worker is
+    // idle, and a job just taken by a worker frees its queue slot at once.
+    return pending_.size() + running_.size() >= settings_.max_queue + settings_.workers;
 }
 
 QueueGauges InProcessQueue::gauges() const {
@@ -302,6 +318,7 @@ void InProcessQueue::watch() {
 }
 
 void InProcessQueue::retain(const std::shared_ptr<Job>& job) {
+    job->release_input();  // finished: no worker reads it any more
     finished_.push_back(job);
     if (auto output = job->output()) finished_bytes_ += output->bytes();
     while (finished_.size() > settings_.max_retained ||

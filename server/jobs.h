@@ -58,7 +58,9 @@ public:
     Job& operator=(const Job&) = delete;
 
     const std::string& id() const { return id_; }
+    // What to bake; only the runner reads it, and only until the job has finished.
     const BakeInput& input() const { return input_; }
+    const std::string& scene_id() const { return scene_id_; }
     BakeProgress& progress() { return progress_; }
 
     JobState state() const;
@@ -85,10 +87,14 @@ public:
     void mark_running();
     void finish(std::shared_ptr<const BakeOutput> output);
     void fail(JobState state, ApiError error);  // state kFailed or kCancelled
+    // Drops the input (the scene, its hierarchy, the options) of a finished job, which the
+    // queue keeps around for its result: up to 256 imported scenes would otherwise stay too.
+    void release_input();
 
 private:
     const std::string id_;
-    const BakeInput input_;
+    const std::string scene_id_;
+    BakeInput input_;
     BakeProgress progress_;
     mutable std::mutex mutex_;
     mutable std::condition_variable finished_cv_;
@@ -128,7 +134,7 @@ public:
 
 struct QueueSettings {
     unsigned workers = 1;
-    size_t max_queue = 16;        // pending jobs; running ones do not count
+    size_t max_queue = 16;        // pending jobs, on top of one running per worker
     double job_timeout_s = 0;     // 0 = no timeout
     size_t max_retained = 256;    // finished jobs kept, oldest dropped first
     size_t max_retained_bytes = size_t(1) << 30;  // and their results' bytes (1 GiB)
@@ -151,6 +157,7 @@ private:
     void work();
     void watch();
     void retain(const std::shared_ptr<Job>& job);  // mutex_ held
+    bool at_capacity() const;                      // mutex_ held
 
     const QueueSettings settings_;
     const JobRunner runner_;

@@ -67,16 +67,22 @@ class Server:
     def url(self, path):
         return self.base_url + path
 
+    @staticmethod
+    def _defaults(kw, timeout):
+        kw.setdefault("timeout", timeout)
+        # No idle keep-alive connections left behind: a stop would wait for them to time out.
+        kw["headers"] = {"Connection": "close", **kw.get("headers", {})}
+
     def get(self, path, **kw):
-        kw.setdefault("timeout", 60)
+        self._defaults(kw, 60)
         return requests.get(self.url(path), **kw)
 
     def post(self, path, **kw):
-        kw.setdefault("timeout", 120)
+        self._defaults(kw, 120)
         return requests.post(self.url(path), **kw)
 
     def delete(self, path, **kw):
-        kw.setdefault("timeout", 60)
+        self._defaults(kw, 60)
         return requests.delete(self.url(path), **kw)
 
     def log(self):
@@ -92,7 +98,7 @@ class Server:
         return None
 
     def healthy(self):
-        response = requests.get(self.url("/healthz"), timeout=10)
+        response = self.get("/healthz", timeout=10)
         return response.status_code == 200 and response.json() == {"status": "ok"}
 
     def stop(self, sig=signal.SIGTERM, timeout=20.0):

@@ -11,7 +11,7 @@ CLIENTS = 16
 
 def test_concurrent_clients(start_server, record_property, capsys):
     server = start_server("--workers", "2", "--max-queue", "2")
-    scene = scenes.box_room(3)
+    scene = scenes.floor_with_lamp(6)  # ~0.1 s a bake: the queue, not the solve, is tested
     outcomes = [[] for _ in range(CLIENTS)]
     start = threading.Barrier(CLIENTS)
 
