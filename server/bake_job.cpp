@@ -7,6 +7,16 @@
 namespace clusterbake::server {
 namespace {
 
+// The report names cache files by their paths ("cache hit: /srv/cache/ab12.cbh"); a client
+// needs the file's name at most, not where the server keeps its cache.
+std::string without_cache_paths(std::string text, const Store& store) {
+    const std::string prefix = store.where("");
+    if (prefix.empty()) return text;
+    for (size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at))
+        text.replace(at, prefix.size(), "cache:");
+    return text;
+}
+
 void fail_job(Job& job, const Status& status, Failing failing, const BakeContext& context) {
     if (status.code() == StatusCode::kCancelled) {
         const CancelReason reason = job.cancel_reason();
@@ -82,7 +92,9 @@ void run_bake_job(Job& job, BakeContext& context) {
     auto output = std::make_shared<BakeOutput>();
     output->glb = std::move(baked->glb);
     output->preview_png = std::move(baked->preview_png);
-    nlohmann::json report = nlohmann::json::parse(report_json(baked->report), nullptr, false);
+    nlohmann::json report =
+        nlohmann::json::parse(without_cache_paths(report_json(baked->report), context.store),
+                              nullptr, false);
     if (!report.is_object()) report = nlohmann::json::object();  // never expected; keep going
     report["hierarchy_cache"] = reused ? "hit" : "miss";
     report["relight"] = {

@@ -124,6 +124,8 @@ std::optional<ApiError> read_scene_upload(const HttpRequest& request, size_t max
         out->name = upload_name(scene->filename, scene->content);
         if (const HttpRequest::Part* options = request.part("options"))
             out->options = options->content;
+        else if (options_allowed)
+            out->options = request.query_value("options");
         if (const HttpRequest::Part* sky = request.part("sky_exr"))
             out->sky_exr.assign(sky->content.begin(), sky->content.end());
     } else if (type == "model/gltf-binary" || type == "model/gltf+json" ||

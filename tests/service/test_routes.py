@@ -52,6 +52,7 @@ def test_async_bake_status_result_and_preview(server):
     assert report["relight"]["links"] is False
     assert report["queue_seconds"] >= 0 and report["run_seconds"] > 0
     assert any(stage["name"] == "solve" for stage in report["stages"])
+    assert str(server.cache_dir) not in json.dumps(report), "the report names server paths"
 
     result = server.get(f"/v1/bakes/{bake_id}/result")
     assert result.status_code == 200
