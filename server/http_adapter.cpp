@@ -111,6 +111,15 @@ HttpServer::HttpServer(HttpServerSettings settings, HttpHandler handler,
         t_request_started = true;
         return httplib::Server::HandlerResponse::Unhandled;
     });
+    // A client that asks before sending its body (Expect: 100-continue, as curl does for large
+    // uploads) is told 413 before it sends a byte of one over the cap.
+    server.set_expect_100_continue_handler(
+        [max = impl_->settings.payload_max_bytes](const httplib::Request& in,
+                                                  httplib::Response& out) {
+            if (in.get_header_value<uint64_t>("Content-Length") <= max) return 100;
+            out.status = 413;
+            return 413;
+        });
     const auto dispatch = [impl = impl_.get()](const httplib::Request& in,
                                                httplib::Response& out) {
         HttpResponse response;

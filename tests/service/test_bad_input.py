@@ -1,7 +1,9 @@
 """Bad input of every kind gets its status and the one error shape, and the server stays up."""
 
 import json
+import shutil
 import struct
+import subprocess
 
 import pytest
 
@@ -120,6 +122,26 @@ def test_upload_over_the_limit(server):
     near = scenes.box_room(2) + b"\0" * ((2 << 20) + 1000)
     part = server.post("/v1/bake", files=scene_files(near, FAST))
     assert_error(part, 413, "payload_too_large")
+    assert server.healthy()
+
+
+def test_upload_over_the_limit_is_refused_before_it_is_sent(server, tmp_path):
+    # curl asks first (Expect: 100-continue) and gets the 413 instead of a go-ahead.
+    curl = shutil.which("curl")
+    if not curl:
+        pytest.skip("curl is not installed")
+    big = tmp_path / "big.glb"
+    big.write_bytes(scenes.box_room(2) + b"\0" * (8 << 20))
+    result = subprocess.run(
+        [curl, "-sS", "-o", str(tmp_path / "body.json"), "-w", "%{http_code} %{size_upload}",
+         "-H", "Content-Type: model/gltf-binary", "-H", "Expect: 100-continue",
+         "--data-binary", "@" + str(big), server.url("/v1/bake")],
+        capture_output=True, text=True, timeout=60)
+    status, uploaded = result.stdout.split()
+    assert status == "413", result
+    assert float(uploaded) < 1 << 20, f"curl sent {uploaded} bytes of a refused upload"
+    error = json.loads((tmp_path / "body.json").read_text())["error"]
+    assert error["code"] == "payload_too_large", error
     assert server.healthy()
 
 
