@@ -117,6 +117,13 @@ class Server:
         return self.stop(signal.SIGKILL)
 
 
+def assert_no_sanitizer_report(server):
+    """A server built with ASan/UBSan (CLUSTERBAKE_SANITIZE) said nothing about a fault."""
+    log = server.log()
+    for marker in ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:"):
+        assert marker not in log, log[log.index(marker) - 200:][:6000]
+
+
 @pytest.fixture
 def start_server(tmp_path):
     """A factory: start_server(*flags, cache_dir=None) -> Server, all stopped after the test."""
@@ -130,6 +137,7 @@ def start_server(tmp_path):
     yield start
     for server in servers:
         server.stop()
+        assert_no_sanitizer_report(server)
 
 
 @pytest.fixture(scope="module")
@@ -138,6 +146,7 @@ def server(tmp_path_factory):
     instance = Server(tmp_path_factory.mktemp("cache"), ["--workers", "2", "--max-upload-mb", "2"])
     yield instance
     code = instance.stop()
+    assert_no_sanitizer_report(instance)
     assert code == 0, "the server did not stop cleanly on SIGTERM:\n" + instance.log()[-4000:]
 
 
