@@ -15,7 +15,7 @@ struct ServerConfig {
     size_t max_queue = 16;           // --max-queue: bakes waiting for a worker
     size_t max_upload_mb = 64;       // --max-upload-mb: request body cap, MiB
     size_t max_triangles = 2'000'000;  // --max-triangles: drawn triangles cap per scene
-    double job_timeout_s = 600.0;    // --job-timeout-s: a bake running longer is cancelled; 0 = never
+    double job_timeout_s = 600.0;    // --job-timeout-s: longer bakes are cancelled; 0 = never
     std::string token;               // --token: bearer token for every route but /healthz
     size_t cache_max_mb = 0;         // --cache-max-mb: cache directory cap (LRU); 0 = no cap
     unsigned http_threads = 0;       // --http-threads: connections served at once; 0 = automatic

@@ -30,7 +30,8 @@ HttpResponse error_response(const ApiError& error) {
 
 HttpResponse error_response(int status, std::string code, std::string message,
                             nlohmann::json details) {
-    return error_response(ApiError{status, std::move(code), std::move(message), std::move(details)});
+    return error_response(
+        ApiError{status, std::move(code), std::move(message), std::move(details)});
 }
 
 ApiError error_for_bare_status(int status) {

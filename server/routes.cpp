@@ -107,8 +107,8 @@ std::optional<ApiError> read_scene_upload(const HttpRequest& request, size_t max
     const std::string type = request.media_type();
     if (request.multipart) {
         for (const HttpRequest::Part& part : request.parts) {
-            const bool known = part.name == "scene" ||
-                               (options_allowed && (part.name == "options" || part.name == "sky_exr"));
+            const bool option_part = part.name == "options" || part.name == "sky_exr";
+            const bool known = part.name == "scene" || (options_allowed && option_part);
             if (!known)
                 return ApiError{400, "unknown_part",
                                 "multipart part '" + part.name + "' is not one of " +

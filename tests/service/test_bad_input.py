@@ -206,3 +206,10 @@ def test_token(start_server):
     assert server.get("/metrics", headers=good).status_code == 200
     response = server.post("/v1/bake", files=scene_files(scenes.box_room(2), FAST), headers=good)
     assert response.status_code == 200, response.text
+
+
+def test_triangle_cap(start_server):
+    server = start_server("--max-triangles", "100")
+    error = assert_error(bake(server, scenes.box_room(4)), 413, "too_large", mentions="100")
+    assert error["details"]["engine_status"] == "too_large"
+    assert bake(server, scenes.box_room(2)).status_code == 200  # 50 triangles
