@@ -71,7 +71,6 @@ def test_damaged_cache_file_is_rebuilt(start_server, tmp_path):
     hierarchies[0].write_bytes(hierarchies[0].read_bytes()[:100])  # and now truncated
     third = start_server(cache_dir=cache)
     assert third.post(f"/v1/scenes/{scene_id}/bake", json=FAST).status_code == 200
-    fourth_status = None
     assert third.stop() == 0
     fourth = start_server(cache_dir=cache)
     response = fourth.post(f"/v1/scenes/{scene_id}/bake", json=FAST)
@@ -88,14 +87,13 @@ def test_sigterm_cancels_running_work_and_stops(start_server):
 
     client = threading.Thread(target=waiting_client)
     client.start()
-    queued = None
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
         gauges = server.get("/metrics").text
         if 'clusterbake_bakes{state="running"} 1' in gauges:
             break
         time.sleep(0.05)
-    queued = submit(server, scenes.box_room(3))
+    submit(server, scenes.box_room(3))  # queued behind it when the signal comes
     stopped_at = time.monotonic()
     assert server.stop(signal.SIGTERM) == 0, server.log()[-3000:]
     assert time.monotonic() - stopped_at < 5
@@ -104,17 +102,18 @@ def test_sigterm_cancels_running_work_and_stops(start_server):
     assert response is not None and response.status_code == 503, response
     assert response.json()["error"]["code"] == "shutting_down"
     assert temporaries(server.cache_dir) == []
-    assert queued
 
 
 def test_cache_cap_evicts_least_recently_used(start_server):
     server = start_server("--cache-max-mb", "1")
-    first = upload(server, scenes.box_room(24))["scene_id"]   # ~0.4 MB GLB and its hierarchy
-    second = upload(server, scenes.box_room(24, lamp=(1, 2, 3)))["scene_id"]
+    # Three scenes of one geometry (one hierarchy file, used by each) and 3 lamps: the oldest
+    # scene file goes first, the one just used stays.
+    first = upload(server, scenes.box_room(24))["scene_id"]
+    upload(server, scenes.box_room(24, lamp=(1, 2, 3)))
     third = upload(server, scenes.box_room(24, lamp=(3, 2, 1)))["scene_id"]
     names = {p.name for p in server.cache_dir.iterdir()}
     total = sum(p.stat().st_size for p in server.cache_dir.iterdir())
     assert total <= 1 << 20, (total, names)
     assert third + ".scene" in names, names
     assert first + ".scene" not in names, names
-    assert second  # evicted or not, depending on the hierarchy file's size
+    assert any(name.endswith(".cbh") for name in names), names
