@@ -24,6 +24,7 @@
 #include "clusterbake/radiosity.h"
 #include "clusterbake/refined_mesh.h"
 #include "clusterbake/two_sided.h"
+#include "clusterbake/vertex_fit.h"
 #include "prepared_hierarchy.h"
 
 namespace clusterbake {
@@ -144,7 +145,7 @@ const Status kCancelledStatus(StatusCode::kCancelled, "the bake was cancelled");
 
 Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy& hierarchy,
                                  const Lighting& lighting, const BakeSettings& settings,
-                                 BakeProgress* progress) {
+                                 BakeProgress* progress, Relight* relight) {
     const auto total_start = Clock::now();
     Progress* engine = progress ? &progress->engine() : nullptr;
     auto cancelled = [&] { return progress && progress->cancelled(); };
@@ -199,6 +200,18 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     RadiositySettings solve_settings = solver_settings(settings);
     solve_settings.sky = &*sky;
     solve_settings.visibility = visibility->get();
+    if (relight) {
+        solve_settings.keep_links = true;
+        if (relight->from) {
+            std::string why;
+            if (compatible_start(*relight->from, hierarchy.tree, solve_settings, &why)) {
+                solve_settings.start = relight->from.get();
+                report.relight_why = "started from the links of an earlier bake";
+            } else {
+                report.relight_why = "earlier links not used: " + why;
+            }
+        }
+    }
     start = Clock::now();
     Expected<RadiositySolution> solution =
         solve_radiosity(solver, hierarchy.tree, solve_settings, engine);
@@ -206,13 +219,20 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     if (Status s = (*visibility)->status(); !s) return s;
     if (cancelled()) return kCancelledStatus;
     const RadiosityStats& stats = solution->stats;
+    report.links_reused = solve_settings.start != nullptr;
+    report.reused_links = stats.reused_links;
+    if (relight) relight->solved = solution->links;
     const bool bf = settings.oracle == BakeSettings::Oracle::kBf;
     stages.push_back({"solve", true, seconds_since(start),
                       "always: hierarchical radiosity, eps " + number_text(settings.eps) +
                           (bf ? ", BF oracle" : ", error-driven oracle") +
                           (settings.sharp ? ", sharp changes resolved"
                                           : ", sharp changes not resolved (sharp: false)") +
-                          (stats.cut_short ? "; cut short by max_seconds" : "")});
+                          (stats.cut_short ? "; cut short by max_seconds" : "") +
+                          (report.links_reused
+                               ? "; re-lit from " + std::to_string(stats.reused_links) +
+                                     " links of an earlier bake"
+                               : std::string())});
     {
         std::string why;
         if (!solver.lights.empty())
@@ -390,18 +410,20 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
 
 Expected<BakeResult> bake(const ImportedScene& scene, const Hierarchy& hierarchy,
                           const Lighting& lighting, const BakeSettings& settings,
-                          BakeProgress* progress) {
+                          BakeProgress* progress, Relight* relight) {
     try {
         if (Status s = settings.validate(); !s) return s;
         if (hierarchy.two_sided.twin.size() != scene.scene.triangle_count())
             return Status(StatusCode::kInvalidInput,
                           "bake: the hierarchy was prepared from another scene");
         if (progress && progress->cancelled()) return kCancelledStatus;
-        if (settings.threads == 0) return bake_stages(scene, hierarchy, lighting, settings, progress);
+        auto run = [&] {
+            return bake_stages(scene, hierarchy, lighting, settings, progress, relight);
+        };
+        if (settings.threads == 0) return run();
         // One arena per bake, not a process-wide limit: bakes side by side each get their own.
         tbb::task_arena arena(int(settings.threads));
-        return arena.execute(
-            [&] { return bake_stages(scene, hierarchy, lighting, settings, progress); });
+        return arena.execute(run);
     } catch (const std::bad_alloc&) {
         return Status(StatusCode::kTooLarge, "out of memory during the bake");
     } catch (const std::exception& e) {

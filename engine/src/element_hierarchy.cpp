@@ -80,4 +80,9 @@ uint32_t ElementHierarchy::subdivide(uint32_t e) {
     return first;
 }
 
+void ElementHierarchy::rebind(const Scene& scene) {
+    CB_CHECK_EQ(scene.triangle_count(), scene_->triangle_count());
+    scene_ = &scene;
+}
+
 }  // namespace clusterbake

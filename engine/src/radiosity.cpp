@@ -6,11 +6,13 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <optional>
 #include <span>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include "clusterbake/check.h"
 #include "clusterbake/direct_light.h"
@@ -63,27 +65,91 @@ struct PendingLight {
 
 using Clock = std::chrono::steady_clock;
 
+}  // namespace
+
+struct SolvedLinks {
+    ElementHierarchy elements;
+    std::vector<std::vector<Link>> links;  // by receiver element
+    std::vector<int8_t> near_contact;      // by element (Solver::near_contact_)
+    std::vector<Vec3f> radiosity, irradiance;  // by element: where a re-lit solve starts
+    // The settings that shaped the links.
+    double eps;
+    RadiositySettings::Oracle oracle;
+    RadiositySettings::ClusterTransfer cluster_transfer;
+    RadiositySettings::InitialLinking initial_linking;
+    int sharp_change_levels;
+    double min_area_fraction;
+    int form_factor_samples;
+};
+
+bool compatible_start(const SolvedLinks& links, const ClusterTree& tree,
+                      const RadiositySettings& s, std::string* why) {
+    auto no = [&](const char* reason) {
+        if (why) *why = reason;
+        return false;
+    };
+    if (&links.elements.tree() != &tree) return no("solved over another hierarchy");
+    if (links.eps != s.eps) return no("another eps");
+    if (links.oracle != s.oracle) return no("another oracle");
+    if (links.cluster_transfer != s.cluster_transfer) return no("another cluster transfer");
+    if (links.initial_linking != s.initial_linking) return no("another initial linking");
+    if (links.sharp_change_levels != s.sharp_change_levels) return no("other sharp settings");
+    if (links.min_area_fraction != s.min_area_fraction) return no("another minimum area");
+    if (links.form_factor_samples != s.form_factor_samples) return no("other form factor samples");
+    return true;
+}
+
+size_t link_count(const SolvedLinks& links) {
+    size_t n = 0;
+    for (const auto& list : links.links) n += list.size();
+    return n;
+}
+
+namespace {
+
 class Solver {
 public:
     Solver(const Scene& scene, const ClusterTree& tree, const RadiositySettings& settings,
            const Progress* progress)
         : scene_(scene), tree_(tree), settings_(settings), progress_(progress),
-          elements_(scene, tree),
+          elements_(settings.start ? settings.start->elements : ElementHierarchy(scene, tree)),
           direct_light_(scene, settings.sky, settings.visibility, settings.sky_samples),
           evaluator_(elements_, settings.visibility, settings.form_factor_samples),
           start_(Clock::now()) {}
 
     Expected<RadiositySolution> run() {
+        elements_.rebind(scene_);
         initialise();
+        if (settings_.start) {
+            // Re-lighting: the links and their coefficients stay; the direct light, the
+            // normalisation and the solve are done again for the new light.
+            links_ = settings_.start->links;
+            near_contact_ = settings_.start->near_contact;
+            stats_.reused_links = link_count();
+            // The sweeps start from the earlier solution rather than from the direct light:
+            // Gauss-Seidel converges from any start, and the same light again then starts at
+            // the fixed point and gives the earlier result (a start from the direct light
+            // stopped up to 0.6% away on the furnished room, the tolerance being relative to
+            // the lamps' B).
+            radiosity_ = settings_.start->radiosity;
+            irradiance_ = settings_.start->irradiance;
+            has_solved_ = true;
+        }
         if (Status s = prepare_leaves(); !s) return s;
         const uint32_t root = 0;
         for (int round = 0; round < settings_.max_refine_rounds; ++round) {
+            scale_ = refinement_scale();
+            // A re-lit solve refines further only where the new light asks for more than a
+            // negligible share of its links, the rule a cold solve stops by: the same light
+            // again then gives the cold solve's result.
+            if (round == 1 && settings_.start &&
+                double(count_wanted()) < kNegligibleSplits * double(link_count()))
+                break;
             ++stats_.refine_rounds;
             round_ = round;
             level_ = 0;
             if (progress_) progress_->report("refine", double(round) / settings_.max_refine_rounds);
-            scale_ = refinement_scale();
-            size_t refined = round == 0 ? initial_links(root) : refine_all();
+            size_t refined = round > 0 ? refine_all() : settings_.start ? 0 : initial_links(root);
             if (round > 0 && !out_of_time()) refined += refine_direct_light();
             if (cancelled_) return Status(StatusCode::kCancelled, "radiosity refinement cancelled");
             if (settings_.visibility) {
@@ -102,8 +168,16 @@ public:
         }
         count_statistics();
         estimate_error();
+        std::shared_ptr<const SolvedLinks> kept;
+        if (settings_.keep_links)
+            kept = std::make_shared<const SolvedLinks>(SolvedLinks{
+                elements_, std::move(links_), std::move(near_contact_), radiosity_, irradiance_,
+                settings_.eps,
+                settings_.oracle, settings_.cluster_transfer, settings_.initial_linking,
+                settings_.sharp_change_levels, settings_.min_area_fraction,
+                settings_.form_factor_samples});
         RadiositySolution solution{std::move(elements_), std::move(radiosity_),
-                                   std::move(irradiance_), stats_};
+                                   std::move(irradiance_), stats_, std::move(kept)};
         return solution;
     }
 
@@ -492,6 +566,21 @@ private:
             }
         }
         return split + refine_pairs(std::move(pairs));
+    }
+
+    // How many links the oracle would split now (refine_all's parallel pass, without the
+    // splitting).
+    size_t count_wanted() const {
+        const uint32_t n = uint32_t(links_.size());
+        return tbb::parallel_reduce(
+            tbb::blocked_range<uint32_t>(0, n, 256), size_t(0),
+            [&](const tbb::blocked_range<uint32_t>& range, size_t sum) {
+                for (uint32_t r = range.begin(); r < range.end(); ++r)
+                    for (const Link& l : links_[r])
+                        sum += wants_refinement(r, l) && (splittable(r) || splittable(l.sender));
+                return sum;
+            },
+            std::plus<size_t>());
     }
 
     // Splits leaves across which the punctual light changes by more than the threshold (a
@@ -930,10 +1019,18 @@ Expected<RadiositySolution> solve_radiosity(const Scene& scene, const ClusterTre
     if (Status s = settings.validate(); !s) return s;
     if (tree.empty() || tree.triangle_count() != scene.triangle_count())
         return Status(StatusCode::kInvalidInput, "the hierarchy does not belong to the scene");
-    if (!scene.has_emission() && !(settings.sky && settings.sky->emits()))
+    bool lights = false;
+    for (const PunctualLight& l : scene.lights)
+        lights |= l.intensity > 0.0f && max_component(l.color) > 0.0f;
+    if (!scene.has_emission() && !lights && !(settings.sky && settings.sky->emits()))
         return Status(StatusCode::kInvalidInput,
-                      "the scene emits no light: give a material an emissive factor, or pass "
-                      "emission overrides or a sky");
+                      "the scene has no light: give a material an emissive factor, add a "
+                      "punctual light, or pass emission overrides or a sky");
+    if (settings.start) {
+        std::string why;
+        if (!compatible_start(*settings.start, tree, settings, &why))
+            return Status(StatusCode::kInvalidInput, "cannot start from these links: " + why);
+    }
     if (settings.initial_linking == RadiositySettings::InitialLinking::kQuadratic &&
         scene.triangle_count() > RadiositySettings::kMaxQuadraticTriangles)
         return Status(StatusCode::kInvalidInput,

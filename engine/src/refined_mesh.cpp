@@ -20,6 +20,7 @@
 #include <utility>
 
 #include "clusterbake/check.h"
+#include "clusterbake/vertex_fit.h"
 
 namespace clusterbake {
 namespace {

@@ -292,3 +292,105 @@ TEST(BakeApi, ImportRefusesAnEmptySceneAndKeepsTheBytes) {
 
 }  // namespace
 }  // namespace clusterbake
+
+namespace clusterbake {
+namespace {
+
+std::vector<Probe> probes_over(const Scene& scene, size_t count) {
+    std::vector<Probe> out;
+    const size_t step = std::max<size_t>(1, scene.triangle_count() / count);
+    for (size_t t = 0; t < scene.triangle_count() && out.size() < count; t += step) {
+        const Vec3f c = (scene.p0[t] + scene.p1[t] + scene.p2[t]) * (1.0f / 3.0f);
+        const Vec3f n = scene.normal[t];
+        out.push_back({Vec3d{c.x, c.y, c.z}, Vec3d{n.x, n.y, n.z}});
+    }
+    return out;
+}
+
+double largest_relative_difference(const std::vector<Vec3f>& a, const std::vector<Vec3f>& b,
+                                   double floor) {
+    double worst = 0.0;
+    for (size_t i = 0; i < a.size() && i < b.size(); ++i)
+        for (int c = 0; c < 3; ++c) {
+            if (std::isnan(a[i][c]) && std::isnan(b[i][c])) continue;
+            worst = std::max(worst, std::abs(double(a[i][c]) - b[i][c]) /
+                                        std::max(std::abs(double(b[i][c])), floor));
+        }
+    return worst;
+}
+
+double mean_sum(const std::vector<Vec3f>& v) {
+    double sum = 0.0;
+    size_t n = 0;
+    for (const Vec3f& x : v)
+        if (!std::isnan(x.x)) {
+            sum += double(x.x) + x.y + x.z;
+            ++n;
+        }
+    return n ? sum / double(n) : 0.0;
+}
+
+// Re-lighting starts from the links of an earlier bake: with the same light it gives the cold
+// bake's values; with other light it solves again over the same links and refines further
+// where that light asks for it.
+TEST(BakeApi, RelightStartsFromTheLinksOfAnEarlierBake) {
+    const ImportedScene scene = import_generated(make_furnished_room(1), "room");
+    Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr);
+    ASSERT_TRUE(hierarchy);
+    BakeSettings settings;
+    settings.eps = 0.3;
+    settings.probes = probes_over(scene.scene, 200);
+    Relight first;
+    Expected<BakeResult> cold = bake(scene, **hierarchy, Lighting{}, settings, nullptr, &first);
+    ASSERT_TRUE(cold) << cold.status().to_string();
+    ASSERT_TRUE(first.solved);
+    EXPECT_FALSE(cold->report.links_reused);
+
+    // The same light again, from those links.
+    Relight again{first.solved, nullptr};
+    Expected<BakeResult> same = bake(scene, **hierarchy, Lighting{}, settings, nullptr, &again);
+    ASSERT_TRUE(same) << same.status().to_string();
+    EXPECT_TRUE(same->report.links_reused) << same->report.relight_why;
+    EXPECT_EQ(same->report.reused_links, cold->report.links);
+    EXPECT_EQ(same->report.links, cold->report.links) << "the same light refined further";
+    // Relative to the value or, for probes darker than the mean, to the mean: within 1e-2. The
+    // re-lit solve starts at the cold one's B and sweeps at least once more; a solve stops when
+    // a sweep changes B by less than 1e-4 of the largest B (the lamps', far above the walls'),
+    // so one more sweep still moves the walls: measured 5.9e-3 here, 2.0e-3 at eps 0.1.
+    const double floor = mean_sum(cold->probe_irradiance) / 3.0;
+    EXPECT_LT(largest_relative_difference(same->probe_irradiance, cold->probe_irradiance, floor),
+              1e-2);
+
+    // Other light: the lamps dimmer and bluer; against a cold bake of it.
+    Lighting other;
+    other.emission_scale = Vec3f(0.5f, 0.6f, 0.9f);
+    Relight relit{first.solved, nullptr};
+    const auto t0 = std::chrono::steady_clock::now();
+    Expected<BakeResult> warm = bake(scene, **hierarchy, other, settings, nullptr, &relit);
+    const auto t1 = std::chrono::steady_clock::now();
+    Expected<BakeResult> reference = bake(scene, **hierarchy, other, settings);
+    const auto t2 = std::chrono::steady_clock::now();
+    ASSERT_TRUE(warm && reference);
+    EXPECT_TRUE(warm->report.links_reused);
+    const double mean_warm = mean_sum(warm->probe_irradiance);
+    const double mean_cold = mean_sum(reference->probe_irradiance);
+    // Two link structures refined to the same eps: their means agree to the discretisation.
+    EXPECT_NEAR(mean_warm / mean_cold, 1.0, 0.02);
+    std::printf("  relight %.2f s, cold %.2f s; %zu links reused, %zu after, %zu cold\n",
+                std::chrono::duration<double>(t1 - t0).count(),
+                std::chrono::duration<double>(t2 - t1).count(), warm->report.reused_links,
+                warm->report.links, reference->report.links);
+
+    // Links of another eps are not used, and the report says why.
+    BakeSettings finer = settings;
+    finer.eps = 0.04;
+    Relight mismatch{first.solved, nullptr};
+    Expected<BakeResult> other_eps = bake(scene, **hierarchy, other, finer, nullptr, &mismatch);
+    ASSERT_TRUE(other_eps);
+    EXPECT_FALSE(other_eps->report.links_reused);
+    EXPECT_NE(other_eps->report.relight_why.find("eps"), std::string::npos)
+        << other_eps->report.relight_why;
+}
+
+}  // namespace
+}  // namespace clusterbake

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "clusterbake/gltf_import.h"
+#include "clusterbake/vertex_fit.h"
 #include "gltf_test_files.h"
 #include "parse_glb.h"
 #include "test_scenes.h"

@@ -67,6 +67,7 @@ Expected<ImportedScene> import_scene_file(const std::string& path, ImportSetting
 
 class BakeProgress;  // below
 struct ClusterTree;  // cluster_tree.h
+struct SolvedLinks;  // radiosity.h
 
 // ---- lighting --------------------------------------------------------------------------------
 
@@ -292,6 +293,11 @@ struct BakeReport {
     size_t clamped_vertex_channels = 0;    // fitted values below 0, clamped
     size_t output_triangles = 0;           // triangles in the GLB's baked primitives
     size_t probe_rays = 0;                 // shadow rays of the final gather at the probes
+    // Re-lighting (Relight): whether the solve started from an earlier bake's links, how many,
+    // and why it did or did not.
+    bool links_reused = false;
+    size_t reused_links = 0;
+    std::string relight_why = "no earlier links given";
     double peak_rss_mb = 0.0;              // of the process, at the end of the bake
     double seconds = 0.0;                  // import + hierarchy + bake
     BakeSettings settings;                 // as baked (the probes themselves are not repeated)
@@ -314,11 +320,24 @@ struct BakeResult {
     BakeReport report;
 };
 
+// Re-lighting (DESIGN.md 7): the links of a solved bake do not depend on emission, sky, punctual
+// lights or reflectance, so a later bake of the same hierarchy under other light starts from
+// them, computes the direct light and solves again, and refines further only where the new
+// light asks for it. The links point into their hierarchy: keep its handle while they live.
+struct Relight {
+    // In: an earlier bake's `solved` over the same hierarchy and with the same eps, oracle,
+    // sharp and solver variants; otherwise the bake starts cold and its report says why.
+    std::shared_ptr<const SolvedLinks> from;
+    // Out: this bake's links, to re-light from next.
+    std::shared_ptr<const SolvedLinks> solved;
+};
+
 // Solves the radiosity of `scene` lit by `lighting` over `hierarchy` (prepared from the same
 // scene) and exports it. kInvalidInput for bad settings or lighting (validate), kCancelled when
-// `progress` was cancelled, kInternal for a failed invariant. Never throws.
+// `progress` was cancelled, kInternal for a failed invariant. Never throws. With `relight`, the
+// solve starts from relight->from when it fits and leaves its own links in relight->solved.
 Expected<BakeResult> bake(const ImportedScene& scene, const Hierarchy& hierarchy,
                           const Lighting& lighting, const BakeSettings& settings,
-                          BakeProgress* progress = nullptr);
+                          BakeProgress* progress = nullptr, Relight* relight = nullptr);
 
 }  // namespace clusterbake

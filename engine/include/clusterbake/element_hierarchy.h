@@ -56,6 +56,9 @@ public:
     uint32_t element_of_triangle(uint32_t t) const { return element_of_triangle_[t]; }
 
     const Scene& scene() const { return *scene_; }
+    // The same geometry with other materials or lights (re-lighting a solved hierarchy):
+    // CHECKs that the triangle count matches.
+    void rebind(const Scene& scene);
     const ClusterTree& tree() const { return *tree_; }
 
 private:

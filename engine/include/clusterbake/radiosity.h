@@ -84,6 +84,8 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include "clusterbake/cluster_tree.h"
@@ -95,6 +97,15 @@
 #include "clusterbake/visibility.h"
 
 namespace clusterbake {
+
+// What a solve leaves that does not depend on the light: the element subdivision, the links with
+// their transport coefficients and bounds (form factors and visibility), and which elements
+// straddle a near contact. A later solve of the same geometry and tree under other emission,
+// sky, punctual lights or reflectances starts from it (RadiositySettings::start): it computes
+// the direct light again, solves over these links, then refines further only where the new
+// light makes the oracle ask for it. Opaque; defined in radiosity.cpp. It points at the tree it
+// was solved over, which must outlive it.
+struct SolvedLinks;
 
 struct RadiositySettings {
     // How links are judged (DESIGN.md 5): kError, the error-driven oracle (bounds on each link's
@@ -172,9 +183,21 @@ struct RadiositySettings {
     // refined any more; the current links are solved and the result is returned with its error
     // estimate (stats.cut_short). 0 = no limit. Range [0, 1e9].
     double max_seconds = 0.0;
+    // Re-lighting: start from a solve of the same tree (not owned; null = from the root's
+    // self-link). Its eps, oracle, cluster transfer, initial linking and sharp-change settings
+    // must be these (compatible_start says whether they are).
+    const SolvedLinks* start = nullptr;
+    // Return this solve's links in RadiositySolution::links, to re-light from later.
+    bool keep_links = false;
 
     Status validate() const;
 };
+
+// Whether `links` can start a solve of `tree` with `settings` (the same tree and the settings
+// that shape the links); `why` says why not.
+bool compatible_start(const SolvedLinks& links, const ClusterTree& tree,
+                      const RadiositySettings& settings, std::string* why = nullptr);
+size_t link_count(const SolvedLinks& links);
 
 struct RadiosityStats {
     size_t links = 0;
@@ -194,6 +217,7 @@ struct RadiosityStats {
     double error_estimate = 0.0;
     double error_estimate_max = 0.0;
     bool cut_short = false;         // max_seconds ran out: refinement stopped early
+    size_t reused_links = 0;        // links the solve started from (RadiositySettings::start)
 };
 
 struct RadiositySolution {
@@ -201,6 +225,7 @@ struct RadiositySolution {
     std::vector<Vec3f> radiosity;   // B per element id (leaves solved, inner nodes pulled)
     std::vector<Vec3f> irradiance;  // H per element id (leaves; inner nodes area averages)
     RadiosityStats stats;
+    std::shared_ptr<const SolvedLinks> links;  // with RadiositySettings::keep_links
 
     // Area-weighted averages over one input triangle's elements.
     Vec3f triangle_radiosity(uint32_t triangle) const;

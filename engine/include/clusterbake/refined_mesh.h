@@ -41,11 +41,11 @@
 #include <vector>
 
 #include "clusterbake/element_hierarchy.h"
-#include "clusterbake/gltf_export.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/scene.h"
 #include "clusterbake/status.h"
 #include "clusterbake/vec.h"
+#include "clusterbake/vertex_fit.h"
 
 namespace clusterbake {
 
