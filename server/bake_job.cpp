@@ -83,12 +83,16 @@ void run_bake_job(Job& job, BakeContext& context) {
     const bool reused = hierarchy_from != "built";
     context.metrics.count_hierarchy(reused);
 
-    Expected<BakeResult> baked =
-        bake(*input.scene, *hierarchy, input.options.lighting, settings, &progress);
+    // Stored scenes keep their solved links: the next re-light starts from them.
+    Relight relight{input.links, nullptr};
+    const bool stored = !input.scene_id.empty();
+    Expected<BakeResult> baked = bake(*input.scene, *hierarchy, input.options.lighting, settings,
+                                      &progress, stored ? &relight : nullptr);
     if (!baked) {
         fail_job(job, baked.status(), Failing::kBake, context);
         return;
     }
+    if (stored && relight.solved) context.scenes.remember_links(input.scene_id, relight.solved);
     auto output = std::make_shared<BakeOutput>();
     output->glb = std::move(baked->glb);
     output->preview_png = std::move(baked->preview_png);
@@ -97,14 +101,13 @@ void run_bake_job(Job& job, BakeContext& context) {
                               nullptr, false);
     if (!report.is_object()) report = nlohmann::json::object();  // never expected; keep going
     report["hierarchy_cache"] = reused ? "hit" : "miss";
-    report["relight"] = {
-        {"hierarchy", reused},
-        {"hierarchy_from", hierarchy_from},
-        {"links", false},
-        {"why", reused ? "the scene's hierarchy was reused; solved links are not kept between "
-                         "bakes yet, so every bake links and solves anew"
-                       : "no hierarchy of this geometry was kept: built; solved links are not "
-                         "kept between bakes yet"}};
+    // The engine's "relight" says whether the links were reused; the service adds the
+    // hierarchy's part.
+    nlohmann::json& relit = report["relight"];
+    if (!relit.is_object()) relit = nlohmann::json::object();
+    relit["hierarchy"] = reused;
+    relit["hierarchy_from"] = hierarchy_from;
+    relit["links"] = baked->report.links_reused;
     report["queue_seconds"] = job.queue_seconds();
     report["run_seconds"] = job.run_seconds();
     if (!input.scene_id.empty()) report["scene_id"] = input.scene_id;

@@ -4,7 +4,8 @@
 //
 //     "hierarchy_cache": "hit" | "miss"   reused (memory or store) or built by this bake
 //     "relight": {"hierarchy": true|false, "hierarchy_from": "memory"|"store"|"built",
-//                 "links": false, "why": ...}
+//                 "links": true|false, "links_reused", "reused_links", "why"}
+//                 (links: whether the solve started from the scene's last solved links)
 //     "queue_seconds", "run_seconds"
 #pragma once
 

@@ -1,21 +1,8 @@
 #include "errors.h"
 
-#include <algorithm>
-#include <cctype>
-#include <string_view>
+#include <string>
 
 namespace clusterbake::server {
-namespace {
-
-bool contains_lowercase(std::string_view text, std::string_view needle) {
-    std::string lower(text);
-    std::transform(lower.begin(), lower.end(), lower.begin(),
-                   [](unsigned char c) { return char(std::tolower(c)); });
-    return lower.find(needle) != std::string::npos;
-}
-
-}  // namespace
-
 nlohmann::json ApiError::to_json() const {
     return {{"code", code}, {"message", message}, {"details", details}};
 }
@@ -51,19 +38,12 @@ ApiError error_from_status(const Status& status, Failing failing) {
     const std::string& message = status.message();
     switch (status.code()) {
         case StatusCode::kOk: return {500, "internal", "error_from_status called with ok"};
+        case StatusCode::kNothingToBake:
+            // 422, not 400: the file and the options are well formed, there is just nothing
+            // to light (import_scene: no triangles; validate(Lighting): no light).
+            details["reason"] = failing == Failing::kImport ? "no_triangles" : "no_light";
+            return {422, "nothing_to_bake", message, details};
         case StatusCode::kInvalidInput:
-            // The engine reports both "nothing to bake" cases as invalid input, with the one
-            // message each (clusterbake.h: import_scene, validate(Lighting)); they are 422, not
-            // 400: the file and the options are well formed, there is just nothing to light.
-            if (failing == Failing::kImport && contains_lowercase(message, "no triangles")) {
-                details["reason"] = "no_triangles";
-                return {422, "nothing_to_bake", message, details};
-            }
-            if (failing == Failing::kLighting && (contains_lowercase(message, "no light") ||
-                                                  contains_lowercase(message, "emits no"))) {
-                details["reason"] = "no_light";
-                return {422, "nothing_to_bake", message, details};
-            }
             if (failing == Failing::kImport) return {400, "invalid_gltf", message, details};
             return {400, "invalid_options", message, details};
         case StatusCode::kUnsupported: return {422, "unsupported", message, details};

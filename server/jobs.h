@@ -40,6 +40,7 @@ struct BakeInput {
     std::shared_ptr<const ImportedScene> scene;
     HierarchyHandle hierarchy;  // already prepared (a stored scene in memory); null: prepare it
     std::string scene_id;       // the stored scene's id; "" for a one-shot upload
+    std::shared_ptr<const RelightLinks> links;  // the scene's last solved links, if kept
     BakeOptions options;
 };
 

@@ -168,8 +168,14 @@ std::optional<ApiError> parse_options(const std::string& text, std::vector<uint8
     const bool blank = std::all_of(text.begin(), text.end(), [](char c) {
         return c == ' ' || c == '\t' || c == '\r' || c == '\n';
     });
-    Expected<BakeOptions> options = parse_bake_options(blank ? std::string_view("{}") : text);
-    if (!options) return error_from_status(options.status(), Failing::kOptions);
+    std::string key;
+    Expected<BakeOptions> options =
+        parse_bake_options(blank ? std::string_view("{}") : text, &key);
+    if (!options) {
+        ApiError error = error_from_status(options.status(), Failing::kOptions);
+        error.details["key"] = key;
+        return error;
+    }
     *out = std::move(*options);
     if (!sky_exr.empty()) out->lighting.sky_exr = std::move(sky_exr);
     return std::nullopt;
@@ -371,6 +377,7 @@ HttpResponse Routes::bake_stored(const HttpRequest& request, const std::string& 
     BakeInput input;
     input.scene = (*entry)->scene;
     input.hierarchy = (*entry)->hierarchy;
+    input.links = (*entry)->links;
     input.scene_id = scene_id;
     input.options = std::move(options);
     return submit(std::move(input), wait);
@@ -467,7 +474,7 @@ HttpResponse Routes::scene_upload(const HttpRequest& request) const {
         context_.metrics.count_hierarchy(cache == "hit");
         if (Status s = context_.scenes.add(id, scene, *hierarchy); !s)
             return error_response(error_from_status(s, Failing::kBake));
-        entry = SceneStore::Entry{id, scene, *hierarchy};
+        entry = SceneStore::Entry{id, scene, *hierarchy, nullptr};
         context_.janitor.evict();
     }
     const ImportedScene& scene = *entry->scene;

@@ -42,7 +42,7 @@ Status SceneStore::add(const std::string& id, std::shared_ptr<const ImportedScen
         if (Status s = store_.put(name, *scene->original); !s) return s;
     }
     const std::lock_guard<std::mutex> lock(mutex_);
-    keep({id, std::move(scene), std::move(hierarchy)});
+    keep({id, std::move(scene), std::move(hierarchy), nullptr});
     return Status::ok();
 }
 
@@ -56,7 +56,7 @@ Expected<std::optional<SceneStore::Entry>> SceneStore::find(const std::string& i
     settings.name = "scene " + id;
     Expected<ImportedScene> imported = import_scene(std::move(**bytes), settings);
     if (!imported) return imported.status();
-    Entry entry{id, std::make_shared<const ImportedScene>(std::move(*imported)), nullptr};
+    Entry entry{id, std::make_shared<const ImportedScene>(std::move(*imported)), nullptr, nullptr};
     const std::lock_guard<std::mutex> lock(mutex_);
     keep(entry);
     return std::optional<Entry>(entry);
@@ -66,6 +66,19 @@ void SceneStore::remember_hierarchy(const std::string& id, HierarchyHandle hiera
     const std::lock_guard<std::mutex> lock(mutex_);
     for (Entry& entry : recent_)
         if (entry.id == id) entry.hierarchy = hierarchy;
+}
+
+void SceneStore::remember_links(const std::string& id, std::shared_ptr<const RelightLinks> links) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    for (Entry& entry : recent_)
+        if (entry.id == id) entry.links = links;
+    drop_old_links();
+}
+
+void SceneStore::drop_old_links() {
+    size_t rank = 0;
+    for (Entry& entry : recent_)
+        if (rank++ >= kLinkEntries) entry.links.reset();
 }
 
 Expected<bool> SceneStore::remove(const std::string& id) {
@@ -89,6 +102,7 @@ void SceneStore::keep(Entry entry) {
     recent_.remove_if([&](const Entry& e) { return e.id == entry.id; });
     recent_.push_front(std::move(entry));
     while (recent_.size() > memory_entries_) recent_.pop_back();
+    drop_old_links();
 }
 
 }  // namespace clusterbake::server

@@ -24,7 +24,12 @@ public:
         std::string id;
         std::shared_ptr<const ImportedScene> scene;
         HierarchyHandle hierarchy;  // null until one has been prepared
+        // The last bake's solved links, to re-light from (bake(): Relight); null if none. Kept
+        // for the kLinkEntries most recently used scenes only: they cost memory (16 bytes a
+        // link, 17M links on the gas station at eps 0.3).
+        std::shared_ptr<const RelightLinks> links;
     };
+    static constexpr size_t kLinkEntries = 2;
 
     // `import_settings` (untrusted, caps) apply when a stored scene is imported again.
     SceneStore(Store& store, CacheJanitor& janitor, ImportSettings import_settings,
@@ -47,12 +52,15 @@ public:
     Expected<std::optional<Entry>> find(const std::string& id);
     // Keeps the hierarchy a bake prepared for a stored scene, for the next re-light.
     void remember_hierarchy(const std::string& id, HierarchyHandle hierarchy);
+    // Keeps the links a bake of a stored scene solved, for the next re-light.
+    void remember_links(const std::string& id, std::shared_ptr<const RelightLinks> links);
     // Forgets the scene in memory and in the store; false when there was none. Its hierarchy
     // file stays: other scenes of the same geometry share it, and eviction ages it out.
     Expected<bool> remove(const std::string& id);
 
 private:
     void keep(Entry entry);  // mutex_ held; most recent first, the oldest dropped
+    void drop_old_links();   // mutex_ held; links beyond the kLinkEntries most recent
 
     Store& store_;
     CacheJanitor& janitor_;

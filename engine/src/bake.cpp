@@ -203,9 +203,10 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     if (relight) {
         solve_settings.keep_links = true;
         if (relight->from) {
-            std::string why;
-            if (compatible_start(*relight->from, hierarchy.tree, solve_settings, &why)) {
-                solve_settings.start = relight->from.get();
+            std::string why = "solved over another hierarchy";
+            if (relight->from->hierarchy.get() == &hierarchy && relight->from->links &&
+                compatible_start(*relight->from->links, hierarchy.tree, solve_settings, &why)) {
+                solve_settings.start = relight->from->links.get();
                 report.relight_why = "started from the links of an earlier bake";
             } else {
                 report.relight_why = "earlier links not used: " + why;
@@ -221,7 +222,9 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     const RadiosityStats& stats = solution->stats;
     report.links_reused = solve_settings.start != nullptr;
     report.reused_links = stats.reused_links;
-    if (relight) relight->solved = solution->links;
+    if (relight && solution->links)
+        relight->solved = std::make_shared<const RelightLinks>(
+            RelightLinks{hierarchy.shared_from_this(), solution->links});
     const bool bf = settings.oracle == BakeSettings::Oracle::kBf;
     stages.push_back({"solve", true, seconds_since(start),
                       "always: hierarchical radiosity, eps " + number_text(settings.eps) +
@@ -407,6 +410,10 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
 }
 
 }  // namespace
+
+size_t link_count(const RelightLinks& links) {
+    return links.links ? link_count(*links.links) : 0;
+}
 
 Expected<BakeResult> bake(const ImportedScene& scene, const Hierarchy& hierarchy,
                           const Lighting& lighting, const BakeSettings& settings,

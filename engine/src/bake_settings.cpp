@@ -241,14 +241,19 @@ Status BakeSettings::validate() const {
     return Status::ok();
 }
 
-Expected<BakeOptions> parse_bake_options(std::string_view json_text) {
+Expected<BakeOptions> parse_bake_options(std::string_view json_text, std::string* failing_key) {
+    auto failed = [&](Status s, const std::string& key) {
+        if (failing_key) *failing_key = key;
+        return s;
+    };
     BakeOptions options;
     json doc = json::parse(json_text.begin(), json_text.end(), nullptr, /*allow_exceptions=*/false);
-    if (doc.is_discarded()) return bad("options: not valid JSON");
-    if (!doc.is_object()) return wrong_type("options", "a JSON object", doc);
+    if (doc.is_discarded()) return failed(bad("options: not valid JSON"), "options");
+    if (!doc.is_object()) return failed(wrong_type("options", "a JSON object", doc), "options");
     for (const auto& [key, value] : doc.items())
-        if (Status s = parse_key(key, value, options); !s) return s;
-    if (Status s = options.settings.validate(); !s) return s;
+        if (Status s = parse_key(key, value, options); !s) return failed(s, key);
+    if (Status s = options.settings.validate(); !s)
+        return failed(s, s.message().substr(0, s.message().find(':')));
     return options;
 }
 

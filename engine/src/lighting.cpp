@@ -90,7 +90,7 @@ Status validate(const Lighting& lighting, const Scene& scene) {
     Expected<Sky> sky = apply_lighting(lighting, lit);
     if (!sky) return sky.status();
     if (has_light(scene, lit.materials, lit.lights, *sky)) return Status::ok();
-    return bad("no light: no emissive material, no KHR_lights_punctual light and no sky; add "
+    return Status(StatusCode::kNothingToBake, "no light: no emissive material, no KHR_lights_punctual light and no sky; add "
                "light with an emission override (--emission NAME=R,G,B naming a material of "
                "the scene; \"emission\": {\"NAME\": [r, g, b]}), a sky (--sky R,G,B; \"sky\": "
                "[r, g, b]) or a sky map (--sky-exr FILE)");

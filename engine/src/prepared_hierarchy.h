@@ -5,14 +5,24 @@
 
 #include "clusterbake/clusterbake.h"
 #include "clusterbake/cluster_tree.h"
+#include "clusterbake/radiosity.h"
 #include "clusterbake/two_sided.h"
+
+#include <memory>
 
 namespace clusterbake {
 
-struct Hierarchy {
+// Made by make_shared (prepare_hierarchy), so that links solved over it can hold it.
+struct Hierarchy : std::enable_shared_from_this<Hierarchy> {
     TwoSidedScene two_sided;
     ClusterTree tree;
     HierarchyInfo info;
+};
+
+// A bake's solved links (radiosity.h) and the hierarchy they point into.
+struct RelightLinks {
+    std::shared_ptr<const Hierarchy> hierarchy;
+    std::shared_ptr<const SolvedLinks> links;
 };
 
 }  // namespace clusterbake

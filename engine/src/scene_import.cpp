@@ -28,7 +28,7 @@ Expected<ImportedScene> import_scene(std::vector<uint8_t> bytes, const ImportSet
     out.warnings = std::move(imported->warnings);
     out.settings = settings;
     if (out.scene.triangle_count() == 0)
-        return Status(StatusCode::kInvalidInput,
+        return Status(StatusCode::kNothingToBake,
                       settings.name + ": no triangles left to bake (" +
                           std::to_string(out.dropped_triangles) + " dropped)");
     out.original = std::make_shared<const std::vector<uint8_t>>(std::move(bytes));

@@ -12,6 +12,7 @@ const char* status_code_name(StatusCode code) {
         case StatusCode::kCorrupt: return "corrupt";
         case StatusCode::kCancelled: return "cancelled";
         case StatusCode::kInternal: return "internal";
+        case StatusCode::kNothingToBake: return "nothing_to_bake";
     }
     return "unknown";
 }

@@ -39,7 +39,8 @@ int exit_code_for(const Status& status) {
         case StatusCode::kOk: return kExitOk;
         case StatusCode::kInvalidInput:
         case StatusCode::kUnsupported:
-        case StatusCode::kTooLarge: return kExitBadInput;
+        case StatusCode::kTooLarge:
+        case StatusCode::kNothingToBake: return kExitBadInput;
         default: return kExitFailure;
     }
 }

@@ -168,7 +168,7 @@ TEST(BakeApi, LightingHasOneRuleForAnyLight) {
     for (Material& m : dark.materials) m.emission = Vec3f(0.0f);
     const ImportedScene scene = import_generated(dark);
     const Status none = validate(Lighting{}, scene.scene);
-    EXPECT_EQ(none.code(), StatusCode::kInvalidInput);
+    EXPECT_EQ(none.code(), StatusCode::kNothingToBake);
     EXPECT_NE(none.message().find("no light"), std::string::npos) << none.message();
     Lighting sky;
     sky.sky = Vec3f(1.0f);
@@ -185,7 +185,7 @@ TEST(BakeApi, LightingHasOneRuleForAnyLight) {
     ASSERT_TRUE(hierarchy);
     Expected<BakeResult> baked = bake(scene, **hierarchy, Lighting{}, coarse());
     ASSERT_FALSE(baked);
-    EXPECT_EQ(baked.status().code(), StatusCode::kInvalidInput);
+    EXPECT_EQ(baked.status().code(), StatusCode::kNothingToBake);
 }
 
 TEST(BakeApi, StoreMissHitAndADamagedFileRebuilt) {

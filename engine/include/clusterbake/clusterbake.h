@@ -59,7 +59,7 @@ struct ImportedScene {
 
 // Parses, validates and flattens a .glb or .gltf. Errors: kInvalidInput with the located
 // message (prefixed by settings.name), kTooLarge over a cap, kIoError for a sidecar file that
-// cannot be read. No triangles left after dropping degenerate ones is kInvalidInput too.
+// cannot be read; kNothingToBake when no triangle is left after dropping degenerate ones.
 Expected<ImportedScene> import_scene(std::vector<uint8_t> bytes, const ImportSettings& settings);
 // Reads `path` once and imports it in trusted mode with base_dir its directory and name the
 // path (settings' caps and trust apply; their name and base_dir are replaced).
@@ -67,7 +67,7 @@ Expected<ImportedScene> import_scene_file(const std::string& path, ImportSetting
 
 class BakeProgress;  // below
 struct ClusterTree;  // cluster_tree.h
-struct SolvedLinks;  // radiosity.h
+struct RelightLinks;  // below
 
 // ---- lighting --------------------------------------------------------------------------------
 
@@ -88,9 +88,10 @@ struct Lighting {
 };
 
 // kInvalidInput when an emission override names no material of the scene (listing the names
-// there are), a value is negative or not finite, the sky map does not decode, or the scene
-// then has no light at all: no emissive material, no punctual light with intensity, no sky.
-// The message says how to add light. This is the one "is there any light?" rule.
+// there are), a value is negative or not finite, or the sky map does not decode;
+// kNothingToBake when the scene then has no light at all: no emissive material, no punctual
+// light with intensity, no sky (the message says how to add light). This is the one "is there
+// any light?" rule.
 Status validate(const Lighting& lighting, const Scene& scene);
 
 // ---- the hierarchy and its store ---------------------------------------------------------------
@@ -201,18 +202,20 @@ struct BakeSettings {
     Iteration iteration = Iteration::kGaussSeidel;
     InitialLinking initial_linking = InitialLinking::kRootSelfLink;
 
-    // kInvalidInput naming the failing field by its JSON key.
+    // kInvalidInput naming the failing field: the message starts with its JSON key and ':'.
     Status validate() const;
 };
 
 // One JSON object of options, the server's contract: the BakeSettings keys above and the
 // Lighting keys ("emission", "emission_scale", "sky", "light_scale"). kInvalidInput naming
-// the key for an unknown key, a wrong type or a value out of range; not JSON at all too.
+// the key for an unknown key, a wrong type or a value out of range (and setting `failing_key`
+// to it when given); not JSON at all too ("options").
 struct BakeOptions {
     Lighting lighting;
     BakeSettings settings;
 };
-Expected<BakeOptions> parse_bake_options(std::string_view json_text);
+Expected<BakeOptions> parse_bake_options(std::string_view json_text,
+                                         std::string* failing_key = nullptr);
 
 // The settings' keys with their type, default and range, for --help texts and the server's docs.
 struct SettingKey {
@@ -323,14 +326,17 @@ struct BakeResult {
 // Re-lighting (DESIGN.md 7): the links of a solved bake do not depend on emission, sky, punctual
 // lights or reflectance, so a later bake of the same hierarchy under other light starts from
 // them, computes the direct light and solves again, and refines further only where the new
-// light asks for it. The links point into their hierarchy: keep its handle while they live.
+// light asks for it. RelightLinks is opaque: the solved links and the hierarchy they belong to
+// (kept alive by them).
 struct Relight {
     // In: an earlier bake's `solved` over the same hierarchy and with the same eps, oracle,
     // sharp and solver variants; otherwise the bake starts cold and its report says why.
-    std::shared_ptr<const SolvedLinks> from;
+    std::shared_ptr<const RelightLinks> from;
     // Out: this bake's links, to re-light from next.
-    std::shared_ptr<const SolvedLinks> solved;
+    std::shared_ptr<const RelightLinks> solved;
 };
+// The number of links kept, for the caller's memory budget (about 16 bytes each).
+size_t link_count(const RelightLinks& links);
 
 // Solves the radiosity of `scene` lit by `lighting` over `hierarchy` (prepared from the same
 // scene) and exports it. kInvalidInput for bad settings or lighting (validate), kCancelled when

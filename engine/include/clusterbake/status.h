@@ -15,6 +15,7 @@ enum class StatusCode {
     kIoError,       // file system failure
     kCorrupt,       // damaged on-disk data (cache file: checksum, truncation, foreign file)
     kCancelled,     // the caller asked to stop
+    kNothingToBake, // well-formed input with nothing to bake: no triangles left, or no light
     kInternal,      // a bug: an invariant did not hold
 };
 
