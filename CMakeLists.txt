@@ -43,19 +43,39 @@ if(CLUSTERBAKE_FUZZ)
 endif()
 
 # ---- engine library ------------------------------------------------------------------------
+# Public: engine/include (the bake API, clusterbake.h, and the plain types it uses), all that
+# the server may include. Internal: engine/internal (one header per concept of the engine), for
+# the engine's own tool, the diagnostics, tests and benchmarks, through clusterbake_internal.
 file(GLOB CLUSTERBAKE_ENGINE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/engine/src/*.cpp)
 add_library(clusterbake_engine STATIC ${CLUSTERBAKE_ENGINE_SOURCES})
 target_include_directories(clusterbake_engine PUBLIC ${PROJECT_SOURCE_DIR}/engine/include
-  PRIVATE ${PROJECT_SOURCE_DIR}/engine/src ${STB_INCLUDE_DIR})
+  PRIVATE ${PROJECT_SOURCE_DIR}/engine/internal ${PROJECT_SOURCE_DIR}/engine/src ${STB_INCLUDE_DIR})
 target_link_libraries(clusterbake_engine
   PUBLIC clusterbake_flags TBB::tbb
   PRIVATE embree TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads
   OpenEXR::OpenEXR)
 
+add_library(clusterbake_internal INTERFACE)
+target_include_directories(clusterbake_internal INTERFACE ${PROJECT_SOURCE_DIR}/engine/internal)
+target_link_libraries(clusterbake_internal INTERFACE clusterbake_engine)
+
+# ---- diagnostics -------------------------------------------------------------------------------
+# What checks and shows the engine but is no part of a bake: the Monte Carlo reference, the error
+# plots, generated scenes and their writer, hierarchy statistics and pictures. The CLI, tests and
+# benchmarks link it; the server does not.
+file(GLOB CLUSTERBAKE_DIAGNOSTICS_SOURCES CONFIGURE_DEPENDS
+  ${PROJECT_SOURCE_DIR}/engine/diagnostics/src/*.cpp)
+add_library(clusterbake_diagnostics STATIC ${CLUSTERBAKE_DIAGNOSTICS_SOURCES})
+target_include_directories(clusterbake_diagnostics
+  PUBLIC ${PROJECT_SOURCE_DIR}/engine/diagnostics/include
+  PRIVATE ${PROJECT_SOURCE_DIR}/engine/src ${STB_INCLUDE_DIR})
+target_link_libraries(clusterbake_diagnostics PUBLIC clusterbake_internal
+  PRIVATE embree nlohmann_json::nlohmann_json Threads::Threads)
+
 # ---- command-line tool -----------------------------------------------------------------------
 file(GLOB CLUSTERBAKE_TOOL_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/engine/tools/*.cpp)
 add_executable(clusterbake ${CLUSTERBAKE_TOOL_SOURCES})
-target_link_libraries(clusterbake PRIVATE clusterbake_engine nlohmann_json::nlohmann_json)
+target_link_libraries(clusterbake PRIVATE clusterbake_diagnostics nlohmann_json::nlohmann_json)
 
 # ---- server ----------------------------------------------------------------------------------
 # The HTTP service (DESIGN.md 7) over the engine's bake API; cpp-httplib from its pkg-config file,
@@ -77,7 +97,7 @@ if(CLUSTERBAKE_TESTS OR CLUSTERBAKE_BENCHMARKS)
     ${PROJECT_SOURCE_DIR}/tests/support/*.cpp)
   add_library(clusterbake_test_support STATIC ${CLUSTERBAKE_TEST_SUPPORT_SOURCES})
   target_include_directories(clusterbake_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests/support)
-  target_link_libraries(clusterbake_test_support PUBLIC clusterbake_engine embree)
+  target_link_libraries(clusterbake_test_support PUBLIC clusterbake_diagnostics embree)
   target_compile_definitions(clusterbake_test_support PUBLIC
     CLUSTERBAKE_SHARED_SCENES="${PROJECT_SOURCE_DIR}/../shared/scenes")
 endif()
@@ -120,6 +140,6 @@ if(CLUSTERBAKE_FUZZ)
     add_executable(${name} ${source})
     target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
     target_link_options(${name} PRIVATE -fsanitize=fuzzer)
-    target_link_libraries(${name} PRIVATE clusterbake_engine)
+    target_link_libraries(${name} PRIVATE clusterbake_internal)
   endforeach()
 endif()

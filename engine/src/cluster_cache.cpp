@@ -4,10 +4,8 @@
 
 #include <array>
 #include <bit>
-#include <chrono>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <memory>
 #include <cstdio>
 
@@ -74,10 +72,6 @@ uint64_t payload_checksum(const std::array<const void*, kSectionCount>& sections
         digests[c] = hash_bytes(chunks[c].data, chunks[c].size);
     });
     return hash_bytes(digests.data(), digests.size() * sizeof(uint64_t));
-}
-
-double seconds_since(std::chrono::steady_clock::time_point start) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
 }  // namespace
@@ -320,45 +314,6 @@ Expected<ClusterTree> load_cluster_tree(const std::string& path, uint64_t expect
     }
     if (Status st = finish(tree, *layout, sections, scene); !st) return with_path(st);
     return tree;
-}
-
-std::string ClusterCache::path_for(uint64_t key) const {
-    return (std::filesystem::path(directory_) / (hex64(key) + ".cbh")).string();
-}
-
-Expected<ClusterCache::Result> ClusterCache::get_or_build(const Scene& scene,
-                                                          const BuildSettings& settings,
-                                                          const Progress* progress) const {
-    Result result;
-    const uint64_t key = hierarchy_key(scene, settings);
-    result.path = path_for(key);
-    std::error_code ec;
-    if (std::filesystem::exists(result.path, ec)) {
-        const auto start = std::chrono::steady_clock::now();
-        if (progress) progress->report("load", 0.0);
-        Expected<ClusterTree> loaded = load_cluster_tree(result.path, key, &scene);
-        if (loaded) {
-            result.tree = std::move(*loaded);
-            result.hit = true;
-            result.load_seconds = seconds_since(start);
-            if (progress) progress->report("load", 1.0);
-            return result;
-        }
-        result.warnings.push_back("ignoring damaged cache file (" + loaded.status().message() +
-                                  "); rebuilding");
-    }
-    const auto start = std::chrono::steady_clock::now();
-    Expected<ClusterTree> built = build_cluster_tree(scene, settings, progress);
-    if (!built) return built.status();
-    result.tree = std::move(*built);
-    result.build_seconds = seconds_since(start);
-    std::filesystem::create_directories(directory_, ec);
-    if (ec) {
-        result.warnings.push_back("cannot create cache directory " + directory_ + ": " + ec.message());
-    } else if (Status s = save_cluster_tree(result.path, result.tree, key); !s) {
-        result.warnings.push_back("cannot write cache file: " + s.message());
-    }
-    return result;
 }
 
 }  // namespace clusterbake

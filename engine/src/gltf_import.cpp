@@ -741,6 +741,17 @@ Expected<ImportResult> import_impl(std::span<const uint8_t> bytes, const ImportO
             if (!model.images[i].uri.empty())
                 return invalid("images[" + std::to_string(i) + "].uri: external URI \"" +
                                model.images[i].uri + "\" refused in untrusted mode");
+    } else {
+        // Every file the scene references is read here, before any work: an image that is not
+        // there fails the import (the export embeds it), instead of a bake that ends in an error.
+        for (size_t i = 0; i < model.images.size(); ++i) {
+            const std::string& uri = model.images[i].uri;
+            if (uri.empty() || tinygltf::IsDataURI(uri) || ctx.encoded_images.count(int(i)))
+                continue;
+            return invalid("images[" + std::to_string(i) + "].uri: \"" + uri +
+                           "\" cannot be read (a file beside the scene, in " +
+                           (base_dir.empty() ? std::string(".") : base_dir) + ")");
+        }
     }
     if (Status s = check_required_extensions(model, &result.warnings); !s) return s;
     gltf::ValidateOptions vopt;

@@ -142,33 +142,5 @@ TEST_F(ClusterCacheTest, KeyDependsOnGeometry) {
     EXPECT_EQ(hierarchy_key(scene_, other), key_) << "threads do not change the tree";
 }
 
-TEST_F(ClusterCacheTest, MissThenHitThenRebuildWhenDamaged) {
-    ClusterCache cache(dir_.string());
-    Expected<ClusterCache::Result> first = cache.get_or_build(scene_, {});
-    ASSERT_TRUE(first);
-    EXPECT_FALSE(first->hit);
-    EXPECT_TRUE(std::filesystem::exists(first->path));
-
-    Expected<ClusterCache::Result> second = cache.get_or_build(scene_, {});
-    ASSERT_TRUE(second);
-    EXPECT_TRUE(second->hit);
-    EXPECT_EQ(serialize_cluster_tree(second->tree, key_), bytes_);
-
-    {
-        std::fstream f(second->path, std::ios::in | std::ios::out | std::ios::binary);
-        f.seekp(200);
-        f.put('\x7f');
-    }
-    Expected<ClusterCache::Result> third = cache.get_or_build(scene_, {});
-    ASSERT_TRUE(third);
-    EXPECT_FALSE(third->hit);
-    ASSERT_EQ(third->warnings.size(), 1u);
-    EXPECT_NE(third->warnings[0].find("damaged"), std::string::npos);
-    // The damaged file was replaced by a good one.
-    Expected<ClusterCache::Result> fourth = cache.get_or_build(scene_, {});
-    ASSERT_TRUE(fourth);
-    EXPECT_TRUE(fourth->hit);
-}
-
 }  // namespace
 }  // namespace clusterbake

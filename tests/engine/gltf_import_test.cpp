@@ -506,6 +506,21 @@ TEST(GltfImport, UntrustedModeRefusesExternalFiles) {
     EXPECT_NE(r.status().message().find(absolute), std::string::npos) << r.status().message();
 }
 
+// Every file a scene references is read at import: a missing image fails it, located, before any
+// work (the export would embed it; without this a bake solved, then failed in the export).
+TEST(GltfImport, AMissingImageFileFailsTheImport) {
+    ExternalFiles files;
+    GltfBuilder t = textured({{"uri", "no such texture.png"}},
+                             {{"pbrMetallicRoughness", {{"baseColorTexture", {{"index", 0}}}}}});
+    auto r = import_gltf_memory(t.gltf_bytes(), ImportOptions{}, files.dir.string());
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.status().code(), StatusCode::kInvalidInput);
+    EXPECT_NE(r.status().message().find("images[0].uri"), std::string::npos)
+        << r.status().message();
+    EXPECT_NE(r.status().message().find("no such texture.png"), std::string::npos)
+        << r.status().message();
+}
+
 TEST(GltfImport, CapsGiveTooLarge) {
     GltfBuilder b = triangle_mesh();
     b.add_mesh(0, 1);

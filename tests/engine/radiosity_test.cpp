@@ -364,7 +364,7 @@ TEST(Radiosity, NoLightIsRefusedBeforeAnyWork) {
     Expected<RadiositySolution> solution = solve(scene, tree);
     ASSERT_FALSE(solution);
     EXPECT_EQ(solution.status().code(), StatusCode::kInvalidInput);
-    EXPECT_NE(solution.status().message().find("emit"), std::string::npos);
+    EXPECT_NE(solution.status().message().find("no light"), std::string::npos);
 }
 
 // ---- the methods the error report compares (RadiositySettings::cluster_transfer, iteration,

@@ -53,29 +53,4 @@ Status save_cluster_tree(const std::string& path, const ClusterTree& tree, uint6
 Expected<ClusterTree> load_cluster_tree(const std::string& path, uint64_t expected_key,
                                         const Scene* scene = nullptr);
 
-// A directory of hierarchy files named <key>.cbh.
-class ClusterCache {
-public:
-    explicit ClusterCache(std::string directory) : directory_(std::move(directory)) {}
-
-    struct Result {
-        ClusterTree tree;
-        bool hit = false;            // loaded from disk
-        double load_seconds = 0.0;   // reading and validating the file (hit only)
-        double build_seconds = 0.0;  // building (miss only)
-        std::string path;            // the cache file used
-        std::vector<std::string> warnings;  // e.g. a damaged file that was rebuilt
-    };
-
-    std::string path_for(uint64_t key) const;
-
-    // Loads the scene's hierarchy, or builds and stores it. A damaged or foreign file is
-    // reported in warnings and replaced; failing to write the cache is a warning, not an error.
-    Expected<Result> get_or_build(const Scene& scene, const BuildSettings& settings,
-                                  const Progress* progress = nullptr) const;
-
-private:
-    std::string directory_;
-};
-
 }  // namespace clusterbake
