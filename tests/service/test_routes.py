@@ -1,5 +1,6 @@
 """Every route's happy path, waiting and asynchronous, on a server shared by the module."""
 
+import hashlib
 import json
 import re
 import time
@@ -88,6 +89,8 @@ def test_scene_upload_relight_and_delete(server):
     body = created.json()
     scene_id = body["scene_id"]
     assert re.fullmatch(r"[0-9a-f]{32}", scene_id)
+    # The id is the content hash the server says it is (server/sha256.cpp against hashlib).
+    assert scene_id == hashlib.sha256(scene).hexdigest()[:32]
     assert body["triangles"] == 5 * 5 * 12 + 2
     assert body["hierarchy_cache"] in ("hit", "miss")
 
