@@ -7,7 +7,7 @@ packages=(
     build-essential cmake ninja-build pkg-config clang libclang-rt-14-dev
     libembree-dev libtbb-dev libtinygltf-dev libstb-dev libopenexr-dev
     libcpp-httplib-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
-    python3 python3-venv python3-pip python3-pytest python3-requests curl
+    python3 python3-venv python3-pip python3-pytest python3-requests python3-tqdm curl
 )
 
 missing=()
