@@ -20,6 +20,7 @@
 
 #include "glb_container.h"
 #include "gltf_validate.h"
+#include "read_file.h"
 
 namespace clusterbake {
 namespace {
@@ -777,19 +778,10 @@ Expected<ImportResult> import_gltf_memory(std::span<const uint8_t> bytes,
 }
 
 Expected<ImportResult> import_gltf_file(const std::string& path, const ImportOptions& options) {
-    std::error_code ec;
-    const uintmax_t size = std::filesystem::file_size(path, ec);
-    if (ec) return Status(StatusCode::kIoError, "cannot read " + path + ": " + ec.message());
-    if (size > options.max_bytes)
-        return Status(StatusCode::kTooLarge, path + ": " + std::to_string(size) +
-                                                 " bytes, over the cap of " +
-                                                 std::to_string(options.max_bytes) + " bytes");
-    std::vector<uint8_t> bytes(static_cast<size_t>(size));
-    std::ifstream in(path, std::ios::binary);
-    if (!in || !in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
-        return Status(StatusCode::kIoError, "cannot read " + path);
+    Expected<std::vector<uint8_t>> bytes = detail::read_whole_file(path, options.max_bytes);
+    if (!bytes) return bytes.status();
     const std::string dir = std::filesystem::path(path).parent_path().string();
-    return import_gltf_memory(bytes, options, dir);
+    return import_gltf_memory(*bytes, options, dir);
 }
 
 }  // namespace clusterbake

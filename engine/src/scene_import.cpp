@@ -1,11 +1,11 @@
 // import_scene (clusterbake.h): the bytes are read once and kept for the export.
 #include <chrono>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 
 #include "clusterbake/clusterbake.h"
 #include "clusterbake/gltf_import.h"
+#include "read_file.h"
 
 namespace clusterbake {
 
@@ -38,20 +38,11 @@ Expected<ImportedScene> import_scene(std::vector<uint8_t> bytes, const ImportSet
 }
 
 Expected<ImportedScene> import_scene_file(const std::string& path, ImportSettings settings) {
-    std::error_code ec;
-    const uintmax_t size = std::filesystem::file_size(path, ec);
-    if (ec) return Status(StatusCode::kIoError, "cannot read " + path + ": " + ec.message());
-    if (size > settings.max_bytes)
-        return Status(StatusCode::kTooLarge, path + ": " + std::to_string(size) +
-                                                 " bytes, over the cap of " +
-                                                 std::to_string(settings.max_bytes) + " bytes");
-    std::vector<uint8_t> bytes(static_cast<size_t>(size));
-    std::ifstream in(path, std::ios::binary);
-    if (!in || !in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
-        return Status(StatusCode::kIoError, "cannot read " + path);
+    Expected<std::vector<uint8_t>> bytes = detail::read_whole_file(path, settings.max_bytes);
+    if (!bytes) return bytes.status();
     settings.name = path;
     settings.base_dir = std::filesystem::path(path).parent_path().string();
-    return import_scene(std::move(bytes), settings);
+    return import_scene(std::move(*bytes), settings);
 }
 
 }  // namespace clusterbake

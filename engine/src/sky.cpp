@@ -4,8 +4,6 @@
 #include <cmath>
 #include <cstring>
 #include <exception>
-#include <fstream>
-#include <iterator>
 #include <stdexcept>
 
 #include <ImfArray.h>
@@ -13,6 +11,7 @@
 #include <ImfRgbaFile.h>
 
 #include "clusterbake/check.h"
+#include "read_file.h"
 
 namespace clusterbake {
 namespace {
@@ -67,12 +66,9 @@ private:
 }  // namespace
 
 Expected<Sky> Sky::load_exr(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return Status(StatusCode::kIoError, path + ": cannot open");
-    const std::vector<uint8_t> bytes{std::istreambuf_iterator<char>(in),
-                                     std::istreambuf_iterator<char>()};
-    if (in.bad()) return Status(StatusCode::kIoError, path + ": read error");
-    return decode_exr(bytes, path);
+    Expected<std::vector<uint8_t>> bytes = detail::read_whole_file(path);
+    if (!bytes) return bytes.status();
+    return decode_exr(*bytes, path);
 }
 
 Expected<Sky> Sky::decode_exr(std::span<const uint8_t> bytes, const std::string& name) {

@@ -1,10 +1,9 @@
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <system_error>
 
 #include "atomic_write.h"
+#include "read_file.h"
 #include "clusterbake/clusterbake.h"
 
 namespace clusterbake {
@@ -30,14 +29,11 @@ Expected<std::optional<std::vector<uint8_t>>> DirectoryStore::get(const std::str
     const std::string path = where(name);
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) return std::optional<std::vector<uint8_t>>();
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return Status(StatusCode::kIoError, "cannot open " + path);
-    std::vector<uint8_t> bytes{std::istreambuf_iterator<char>(in),
-                               std::istreambuf_iterator<char>()};
-    if (in.bad()) return Status(StatusCode::kIoError, "cannot read " + path);
+    Expected<std::vector<uint8_t>> bytes = detail::read_whole_file(path);
+    if (!bytes) return bytes.status();
     // Least-recently-used eviction (the server's --cache-max-mb) goes by modification time.
     std::filesystem::last_write_time(path, std::filesystem::file_time_type::clock::now(), ec);
-    return std::optional<std::vector<uint8_t>>(std::move(bytes));
+    return std::optional<std::vector<uint8_t>>(std::move(*bytes));
 }
 
 Status DirectoryStore::put(const std::string& name, std::span<const uint8_t> bytes) {
