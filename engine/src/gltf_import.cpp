@@ -18,6 +18,8 @@
 #include <set>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "glb_container.h"
 #include "gltf_validate.h"
 #include "read_file.h"
@@ -665,6 +667,75 @@ std::string hex_prefix(std::span<const uint8_t> bytes) {
     return out;
 }
 
+// "%2e%2e" is "..": a URI is judged as tinygltf will open it.
+std::string percent_decoded(const std::string& uri) {
+    std::string out;
+    for (size_t i = 0; i < uri.size(); ++i) {
+        if (uri[i] == '%' && i + 2 < uri.size() && std::isxdigit((unsigned char)uri[i + 1]) &&
+            std::isxdigit((unsigned char)uri[i + 2])) {
+            out += char(std::stoi(uri.substr(i + 1, 2), nullptr, 16));
+            i += 2;
+        } else {
+            out += uri[i];
+        }
+    }
+    return out;
+}
+
+bool has_scheme(const std::string& uri) {
+    const size_t colon = uri.find(':');
+    if (colon == std::string::npos || colon == 0 || !std::isalpha((unsigned char)uri[0]))
+        return false;
+    return std::all_of(uri.begin(), uri.begin() + long(colon), [](char c) {
+        return std::isalnum((unsigned char)c) || c == '+' || c == '-' || c == '.';
+    });
+}
+
+// Trusted mode: every buffer and image URI stays inside the scene's folder (DESIGN.md 8: a
+// scene must not make the bake read, and embed, /etc/passwd). Checked on the JSON before
+// tinygltf opens anything, so the message names the field.
+Status check_external_uris(std::span<const uint8_t> json_bytes, const ImportOptions& options,
+                           const std::string& base_dir) {
+    namespace fs = std::filesystem;
+    const nlohmann::json doc = nlohmann::json::parse(json_bytes.begin(), json_bytes.end(),
+                                                     nullptr, /*allow_exceptions=*/false);
+    if (!doc.is_object()) return Status::ok();  // tinygltf reports the parse error
+    const fs::path base = fs::path(base_dir.empty() ? "." : base_dir);
+    std::error_code ec;
+    const fs::path real_base = fs::weakly_canonical(fs::absolute(base, ec), ec);
+    for (const char* array : {"buffers", "images"}) {
+        const auto it = doc.find(array);
+        if (it == doc.end() || !it->is_array()) continue;
+        for (size_t i = 0; i < it->size(); ++i) {
+            const nlohmann::json& entry = (*it)[i];
+            if (!entry.is_object() || !entry.contains("uri") || !entry["uri"].is_string())
+                continue;
+            const std::string uri = entry["uri"].get<std::string>();
+            if (uri.rfind("data:", 0) == 0) continue;
+            const std::string where = std::string(array) + "[" + std::to_string(i) + "].uri";
+            const std::string path = percent_decoded(uri);
+            if (has_scheme(uri) || (!path.empty() && (path[0] == '/' || path[0] == '\\')))
+                return invalid(where + ": absolute URI \"" + uri + "\" not allowed: a glTF "
+                               "refers to files beside it by relative URIs");
+            if (options.allow_external_uris) continue;
+            const fs::path target = (base / path).lexically_normal();
+            const fs::path inside = target.lexically_relative(base.lexically_normal());
+            bool outside = inside.empty() || *inside.begin() == "..";
+            if (!outside && fs::exists(target, ec)) {
+                // A symbolic link inside the folder may still point out of it.
+                const fs::path real = fs::weakly_canonical(target, ec);
+                const fs::path rel = real.lexically_relative(real_base);
+                outside = rel.empty() || *rel.begin() == "..";
+            }
+            if (outside)
+                return invalid(where + ": \"" + uri + "\" resolves outside the scene's folder " +
+                               real_base.string() + "; refused unless external URIs are " +
+                               "allowed (bake --allow-external-uris)");
+        }
+    }
+    return Status::ok();
+}
+
 Expected<ImportResult> import_impl(std::span<const uint8_t> bytes, const ImportOptions& options,
                                    const std::string& base_dir) {
     if (bytes.size() > options.max_bytes)
@@ -696,6 +767,8 @@ Expected<ImportResult> import_impl(std::span<const uint8_t> bytes, const ImportO
                                                            ")"));
     }
     if (Status s = detail::check_json_depth(json); !s) return s;
+    if (!options.untrusted)
+        if (Status s = check_external_uris(json, options, base_dir); !s) return s;
 
     LoadContext ctx;
     ctx.untrusted = options.untrusted;

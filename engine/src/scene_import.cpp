@@ -15,13 +15,16 @@ Expected<ImportedScene> import_scene(std::vector<uint8_t> bytes, const ImportSet
     options.untrusted = settings.untrusted;
     options.max_bytes = settings.max_bytes;
     options.max_triangles = settings.max_triangles;
+    options.allow_external_uris = settings.allow_external_uris;
     if (bytes.size() > settings.max_bytes)
         return Status(StatusCode::kTooLarge, settings.name + ": " + std::to_string(bytes.size()) +
                                                  " bytes, over the cap of " +
                                                  std::to_string(settings.max_bytes) + " bytes");
     Expected<ImportResult> imported = import_gltf_memory(
         bytes, options, settings.untrusted ? std::string() : settings.base_dir);
-    if (!imported) return imported.status();
+    if (!imported)  // the scene's name, then the located fault
+        return Status(imported.status().code(),
+                      settings.name + ": " + imported.status().message());
     ImportedScene out;
     out.scene = std::move(imported->scene);
     out.dropped_triangles = imported->dropped_triangles;

@@ -36,7 +36,8 @@ constexpr std::string_view kUsage =
     "                        [--sky R,G,B] [--sky-exr FILE] [--exposure X] [--threads N]\n"
     "                        [--max-seconds S] [--cache-dir DIR] [--report R.json]\n"
     "                        [--preview P.png] [--preview-exr P.exr]\n"
-    "                        [--probes IN.csv --probes-out OUT.csv] [--quiet]\n"
+    "                        [--probes IN.csv --probes-out OUT.csv] [--allow-external-uris]\n"
+    "                        [--quiet]\n"
     "  SCENE             .glb, or .gltf (data URIs or files beside it)\n"
     "  -o OUT.glb        the input with COLOR_0 and _IRRADIANCE per vertex (always a GLB)\n"
     "  --eps             refinement threshold in (0, 1], relative to the largest radiosity\n"
@@ -71,6 +72,8 @@ constexpr std::string_view kUsage =
     "  --probes-out      one Hr,Hg,Hb line per probe: the solved irradiance at the nearest\n"
     "                    surface point whose normal faces the probe's (nan,nan,nan: none),\n"
     "                    gathered at that point from the solved radiosity\n"
+    "  --allow-external-uris  let a .gltf's relative URIs reach files outside its folder\n"
+    "                    (absolute paths and file: URIs are always refused)\n"
     "  --quiet           no progress, warnings or summary on stderr\n";
 
 struct Options {
@@ -90,6 +93,7 @@ struct Options {
     std::string preview, preview_exr;  // PNG, EXR; either, both or neither
     std::string probes, probes_out;  // both or neither
     bool quiet = false;
+    bool allow_external_uris = false;
 };
 
 Expected<Options> parse(Args& args) {
@@ -101,6 +105,8 @@ Expected<Options> parse(Args& args) {
             if (!option_error) return option_error;
         } else if (arg == "--quiet") {
             o.quiet = true;
+        } else if (arg == "--allow-external-uris") {
+            o.allow_external_uris = true;
         } else if (arg == "--sharp" || arg == "--no-sharp") {
             o.sharp = arg == "--sharp";
         } else if (arg == "--preview" || arg == "--preview-exr") {
@@ -255,7 +261,9 @@ int run_bake(Args& args) {
     };
 
     bar.bake_progress().begin_stage("import");
-    Expected<ImportedScene> imported = import_scene_file(o.scene);
+    ImportSettings import_settings;
+    import_settings.allow_external_uris = o.allow_external_uris;
+    Expected<ImportedScene> imported = import_scene_file(o.scene, import_settings);
     if (!imported) return failed(imported.status());
     if (Status s = validate(*lighting, imported->scene); !s)
         return failed(Status(s.code(), o.scene + ": " + s.message()));

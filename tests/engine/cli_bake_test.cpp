@@ -277,6 +277,68 @@ TEST_F(CliBake, BadOutputPathsFailBeforeAnyWork) {
     EXPECT_EQ(read_text(scene), before) << "the input was changed";
 }
 
+// A .gltf's buffer URIs stay inside its folder: "../" (also percent-encoded, also through a
+// symbolic link) is refused unless --allow-external-uris; absolute paths and file: URIs always,
+// as absolute. Each refusal is bad input (exit 2), names the scene and the field, and happens
+// before any output exists.
+TEST_F(CliBake, BufferUrisOutsideTheScenesFolderAreRefused) {
+    const fs::path scene_dir = path("scene");
+    fs::create_directories(scene_dir);
+    const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    for (const fs::path& bin : {scene_dir / "tri.bin", path("outside.bin")})
+        std::ofstream(bin, std::ios::binary).write(reinterpret_cast<const char*>(corners), 36);
+    fs::create_symlink(path("outside.bin"), scene_dir / "link.bin");
+    auto write_scene = [&](const std::string& name, const std::string& uri) {
+        const json doc = {
+            {"asset", {{"version", "2.0"}}}, {"scene", 0}, {"scenes", {{{"nodes", {0}}}}},
+            {"nodes", {{{"mesh", 0}}}},
+            {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"material", 0}}}}}}},
+            {"materials", {{{"emissiveFactor", {1, 1, 1}}}}},
+            {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3},
+                            {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}}}},
+            {"bufferViews", {{{"buffer", 0}, {"byteLength", 36}}}},
+            {"buffers", {{{"uri", uri}, {"byteLength", 36}}}}};
+        const fs::path file = scene_dir / (name + ".gltf");
+        std::ofstream(file) << doc.dump();
+        return file;
+    };
+    struct Case {
+        const char* name;
+        const char* uri;
+        const char* message;
+    };
+    const Case refused[] = {
+        {"up", "../outside.bin", "resolves outside the scene's folder"},
+        {"passwd", "../../../../../../etc/passwd", "resolves outside the scene's folder"},
+        {"encoded", "%2e%2e/outside.bin", "resolves outside the scene's folder"},
+        {"link", "link.bin", "resolves outside the scene's folder"},
+        {"file", "file:///etc/passwd", "absolute URI"},
+        {"absolute", "/etc/passwd", "absolute URI"},
+    };
+    const fs::path out = path("out.glb");
+    for (const Case& c : refused) {
+        SCOPED_TRACE(c.name);
+        const fs::path scene = write_scene(c.name, c.uri);
+        const ProcessResult r = run({"bake", scene.string(), "-o", out.string(), "--eps", "0.5"});
+        EXPECT_EQ(r.exit_code, 2) << describe(r);
+        EXPECT_TRUE(contains(r.err, c.message)) << r.err;
+        EXPECT_TRUE(contains(r.err, "buffers[0].uri")) << r.err;
+        EXPECT_TRUE(contains(r.err, scene.string())) << r.err;
+        EXPECT_FALSE(fs::exists(out));
+    }
+    // Inside the folder it bakes; with the flag, "../" does too, an absolute path never.
+    const ProcessResult ok = run({"bake", write_scene("ok", "tri.bin").string(), "-o",
+                                  out.string(), "--eps", "0.5", "--quiet"});
+    EXPECT_EQ(ok.exit_code, 0) << describe(ok);
+    const ProcessResult allowed = run({"bake", write_scene("up", "../outside.bin").string(), "-o",
+                                       out.string(), "--eps", "0.5", "--quiet",
+                                       "--allow-external-uris"});
+    EXPECT_EQ(allowed.exit_code, 0) << describe(allowed);
+    const ProcessResult still = run({"bake", write_scene("absolute", "/etc/passwd").string(), "-o",
+                                     out.string(), "--eps", "0.5", "--allow-external-uris"});
+    EXPECT_EQ(still.exit_code, 2) << describe(still);
+}
+
 TEST_F(CliBake, NoLightIsBadInputBeforeAnyWork) {
     fs::path scene;
     ASSERT_NO_FATAL_FAILURE(cornell_box(scene));

@@ -496,7 +496,10 @@ TEST(GltfImport, UntrustedModeRefusesExternalFiles) {
     r = import(b.gltf_bytes(), untrusted);
     ASSERT_FALSE(r);
     EXPECT_NE(r.status().message().find(absolute), std::string::npos) << r.status().message();
-    ASSERT_TRUE(import(b.gltf_bytes()));  // the same file is fine when trusted
+    // Trusted, an absolute path is refused too, as absolute (a relative URI is what glTF means).
+    r = import(b.gltf_bytes());
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.status().message().find("absolute URI"), std::string::npos) << r.status().message();
 
     // An external image is refused too (tinygltf alone would only warn).
     GltfBuilder t = textured({{"uri", absolute}},

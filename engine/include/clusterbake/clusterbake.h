@@ -42,6 +42,8 @@ struct ImportSettings {
     // Trusted mode (the CLI's): a .gltf may reference files beside it, in base_dir.
     bool untrusted = false;
     std::string base_dir;
+    // Trusted mode: relative URIs may resolve outside base_dir (never absolute ones).
+    bool allow_external_uris = false;
     size_t max_bytes = size_t(512) << 20;       // input size cap, bytes (default 512 MiB)
     size_t max_triangles = size_t(20'000'000);  // drawn triangles cap (default 20M)
 };

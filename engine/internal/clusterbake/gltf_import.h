@@ -20,6 +20,10 @@ struct ImportOptions {
     bool untrusted = false;
     size_t max_bytes = size_t(512) << 20;      // input size cap (default 512 MiB)
     size_t max_triangles = size_t(20'000'000); // drawn triangles cap, counted before dropping
+    // Trusted mode: a buffer or image URI must be relative and stay inside the scene's folder
+    // (after "..", percent-escapes and symbolic links); an absolute path or a URI with a scheme
+    // other than data: is refused. True allows relative URIs that leave the folder.
+    bool allow_external_uris = false;
 };
 
 struct ImportResult {
