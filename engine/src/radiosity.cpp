@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <mutex>
 #include <optional>
 #include <span>
 
@@ -387,10 +388,14 @@ private:
         while (!pairs.empty() && !cancelled_) {
             // How many levels a round takes is not known ahead: each one moves the bar half
             // of the way to the round's end, so a long round still shows progress.
-            if (progress_)
-                progress_->report("refine", (round_ + 1 - std::ldexp(1.0, -++level_)) /
-                                                settings_.max_refine_rounds);
-            evaluate(pairs, links, wanted);
+            // Within a level, the evaluation's batches move the bar from this level's start
+            // toward its end: the deep levels of a large scene take minutes each.
+            const double level_start =
+                (round_ + 1 - std::ldexp(1.0, -level_)) / settings_.max_refine_rounds;
+            const double level_end =
+                (round_ + 1 - std::ldexp(1.0, -++level_)) / settings_.max_refine_rounds;
+            if (progress_) progress_->report("refine", level_start);
+            evaluate(pairs, links, wanted, level_start, level_end);
             next.clear();
             // The time limit may have run out since the evaluation asked the oracle.
             for (size_t i = 0; i < pairs.size() && !poll_cancelled(); ++i)
@@ -406,12 +411,18 @@ private:
     // (`wanted`, wants_refinement): it reads only what the serial pass that follows does not
     // change, so that pass only keeps or splits.
     void evaluate(const std::vector<ElementPair>& pairs, std::vector<std::optional<Link>>& links,
-                  std::vector<uint8_t>& wanted) {
+                  std::vector<uint8_t>& wanted, double progress_from, double progress_to) {
         constexpr size_t kPairsPerBatch = 64;
         links.assign(pairs.size(), std::nullopt);
         wanted.assign(pairs.size(), 0);
         std::atomic<uint64_t> segments{0};
         std::atomic<bool> cancelled{false};
+        std::atomic<size_t> evaluated{0};
+        // A report every 1% of the level's pairs, at most, and never a fraction below one
+        // already reported (batches finish in any order).
+        const size_t report_every = std::max<size_t>(pairs.size() / 100, 4096);
+        std::mutex report_mutex;
+        double reported = progress_from;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, pairs.size(), kPairsPerBatch),
                           [&](const tbb::blocked_range<size_t>& range) {
                               if (cancelled.load(std::memory_order_relaxed)) return;
@@ -425,6 +436,18 @@ private:
                               for (size_t i = range.begin(); i < range.end(); ++i)
                                   if (links[i])
                                       wanted[i] = wants_refinement(pairs[i].receiver, *links[i]);
+                              const size_t before = evaluated.fetch_add(range.size());
+                              const size_t after = before + range.size();
+                              if (progress_ && after / report_every != before / report_every) {
+                                  const double f = progress_from + (progress_to - progress_from) *
+                                                                       double(after) /
+                                                                       double(pairs.size());
+                                  const std::lock_guard<std::mutex> lock(report_mutex);
+                                  if (f > reported) {
+                                      reported = f;
+                                      progress_->report("refine", f);
+                                  }
+                              }
                           });
         stats_.shadow_rays += segments;
         if (cancelled) cancelled_ = true;
