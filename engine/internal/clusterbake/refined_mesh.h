@@ -28,7 +28,7 @@
 //      one copy per group, at the same position, so the jump stays sharp instead of being
 //      blurred over its triangles and overshot by the fit. Only in objects that were
 //      subdivided: the others keep their primitive's own vertices (RefinedObject::subdivided).
-//   5. Values: the L2 fit (fit_vertex_values, gltf_export.h) of the leaf values, constant per
+//   5. Values: the L2 fit (fit_vertex_values, vertex_fit.h) of the leaf values, constant per
 //      leaf, onto the piecewise-linear basis of the new vertices, with world-space areas.
 //
 // The result is a function of the inputs only (no thread count, no hash order).

@@ -43,8 +43,8 @@ struct FitStats {
 // triangles: vertex indices (< vertex_count); triangle_areas: m^2 (any positive scale works,
 // the fit does not depend on it); corner_values: f at the three corners, in the triangle's
 // corner order. Triangles with an area <= 0 or non-finite values, or an index out of range, are
-// a caller bug (CHECK). Converges to a relative residual of 1e-7 or stops after 2 * vertex_count
-// iterations.
+// a caller bug (CHECK). Converges to a relative residual of 1e-7 or stops after
+// min(2 * vertex_count + 10, 100000) iterations.
 std::vector<Vec3f> fit_vertex_values(size_t vertex_count,
                                      std::span<const std::array<uint32_t, 3>> triangles,
                                      std::span<const float> triangle_areas,
