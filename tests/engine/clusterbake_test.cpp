@@ -23,6 +23,16 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Under the sanitizers (10-15x slower) the bakes that take seconds here use the small Cornell
+// box instead of the furnished room: the same code paths, a fraction of the links.
+#ifdef CLUSTERBAKE_SANITIZED
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+
+Scene room_for_a_test() { return kSanitized ? make_cornell_box() : make_furnished_room(1); }
+
 ImportedScene import_generated(const Scene& scene, const std::string& name = "generated") {
     Expected<std::vector<uint8_t>> glb = scene_to_glb(scene);
     EXPECT_TRUE(glb) << glb.status().to_string();
@@ -87,7 +97,7 @@ TEST(BakeApi, BakesAGeneratedSceneFromBytesToAGlb) {
 // thread count.
 TEST(BakeApi, TwoBakesAtOnceGiveTheBytesOfEachAlone) {
     const ImportedScene room = import_generated(make_cornell_box(), "room");
-    const ImportedScene furnished = import_generated(make_furnished_room(1), "furnished");
+    const ImportedScene furnished = import_generated(room_for_a_test(), "furnished");
     Expected<HierarchyHandle> h1 = prepare_hierarchy(room, {}, nullptr);
     Expected<HierarchyHandle> h2 = prepare_hierarchy(furnished, {}, nullptr);
     ASSERT_TRUE(h1 && h2);
@@ -334,7 +344,7 @@ double mean_sum(const std::vector<Vec3f>& v) {
 // bake's values; with other light it solves again over the same links and refines further
 // where that light asks for it.
 TEST(BakeApi, RelightStartsFromTheLinksOfAnEarlierBake) {
-    const ImportedScene scene = import_generated(make_furnished_room(1), "room");
+    const ImportedScene scene = import_generated(room_for_a_test(), "room");
     Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr);
     ASSERT_TRUE(hierarchy);
     BakeSettings settings;
