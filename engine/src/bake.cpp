@@ -2,8 +2,6 @@
 // own thread count. Each stage says in the report whether it ran and why (DESIGN.md 6).
 #include <tbb/task_arena.h>
 
-#include <sys/resource.h>
-
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -20,6 +18,7 @@
 #include "clusterbake/gltf_export.h"
 #include "clusterbake/image.h"
 #include "clusterbake/lit_scene.h"
+#include "clusterbake/peak_memory.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/refined_mesh.h"
@@ -34,12 +33,6 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point start) {
     return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-double peak_rss_mb() {
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
-    return double(usage.ru_maxrss) / 1024.0;  // Linux: kilobytes
 }
 
 constexpr float kInvPi = 0.318309886f;
@@ -174,7 +167,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     Scene scene = imported.scene;
     Expected<Sky> sky = apply_lighting(lighting, scene);
     if (!sky) return sky.status();
-    if (Status s = validate(lighting, imported.scene); !s) return s;
+    if (Status s = require_light(scene, *sky); !s) return s;
     Scene solver = hierarchy.two_sided.scene;
     solver.materials = scene.materials;  // twins keep their material indices (two_sided.h)
     solver.lights = scene.lights;

@@ -31,6 +31,14 @@ bool has_light(const Scene& scene, const std::vector<Material>& materials,
     return false;
 }
 
+Status no_light() {
+    return Status(StatusCode::kNothingToBake,
+                  "no light: no emissive material, no KHR_lights_punctual light and no sky; add "
+                  "light with an emission override (--emission NAME=R,G,B naming a material of "
+                  "the scene; \"emission\": {\"NAME\": [r, g, b]}), a sky (--sky R,G,B; "
+                  "\"sky\": [r, g, b]) or a sky map (--sky-exr FILE)");
+}
+
 }  // namespace
 
 Expected<Sky> apply_lighting(const Lighting& lighting, Scene& scene) {
@@ -89,11 +97,12 @@ Status validate(const Lighting& lighting, const Scene& scene) {
     lit.lights = scene.lights;
     Expected<Sky> sky = apply_lighting(lighting, lit);
     if (!sky) return sky.status();
-    if (has_light(scene, lit.materials, lit.lights, *sky)) return Status::ok();
-    return Status(StatusCode::kNothingToBake, "no light: no emissive material, no KHR_lights_punctual light and no sky; add "
-               "light with an emission override (--emission NAME=R,G,B naming a material of "
-               "the scene; \"emission\": {\"NAME\": [r, g, b]}), a sky (--sky R,G,B; \"sky\": "
-               "[r, g, b]) or a sky map (--sky-exr FILE)");
+    return has_light(scene, lit.materials, lit.lights, *sky) ? Status::ok() : no_light();
+}
+
+Status require_light(const Scene& lit_scene, const Sky& sky) {
+    return has_light(lit_scene, lit_scene.materials, lit_scene.lights, sky) ? Status::ok()
+                                                                             : no_light();
 }
 
 }  // namespace clusterbake

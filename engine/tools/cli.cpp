@@ -1,7 +1,6 @@
 #include "cli.h"
 
 #include <signal.h>
-#include <sys/resource.h>
 
 #include <unistd.h>
 
@@ -26,12 +25,6 @@ void install_sigint_handler(BakeProgress& progress) {
     sigemptyset(&action.sa_mask);
     action.sa_flags = SA_RESETHAND;
     sigaction(SIGINT, &action, nullptr);
-}
-
-double peak_rss_mb() {
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
-    return double(usage.ru_maxrss) / 1024.0;  // Linux: kilobytes
 }
 
 int exit_code_for(const Status& status) {

@@ -21,9 +21,6 @@ inline constexpr int kExitCancelled = 130;  // 128 + SIGINT, as a shell reports 
 // the process the default way. One command per process, so one target.
 void install_sigint_handler(BakeProgress& progress);
 
-// The peak resident memory of this process so far, MiB.
-double peak_rss_mb();
-
 int exit_code_for(const Status& status);
 // Prints "clusterbake: <message>" on stderr and returns the matching exit code.
 int fail(const Status& status);

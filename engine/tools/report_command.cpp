@@ -27,6 +27,7 @@
 #include "clusterbake/gltf_import.h"
 #include "clusterbake/log.h"
 #include "clusterbake/path_tracer.h"
+#include "clusterbake/peak_memory.h"
 #include "clusterbake/probe_error.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
@@ -756,7 +757,7 @@ int run_report(Args& args, int argc, char** argv) {
                 row.links = (long long)b->report.links;
                 row.elements = (long long)b->report.elements;
                 row.rays = b->report.shadow_rays + b->report.direct_rays + b->report.probe_rays;
-                row.peak_mb = peak_rss_mb();
+                row.peak_mb = b->report.peak_rss_mb;
                 row.sweeps = (long long)b->report.sweeps;
                 row.values = std::move(b->probe_values);
                 if (as_baked) {

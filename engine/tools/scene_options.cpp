@@ -117,9 +117,9 @@ Expected<SceneLight> apply_scene_options(Scene& scene, const std::string& scene_
     auto located = [&](const Status& s) {
         return Status(s.code(), scene_path + ": " + s.message());
     };
-    if (Status s = validate(*lighting, scene); !s) return located(s);
     Expected<Sky> sky = apply_lighting(*lighting, scene);
     if (!sky) return located(sky.status());
+    if (Status s = require_light(scene, *sky); !s) return located(s);
     return SceneLight{std::move(*sky)};
 }
 

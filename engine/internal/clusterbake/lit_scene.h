@@ -11,8 +11,13 @@
 
 namespace clusterbake {
 
-// Errors as validate(Lighting, Scene), which calls it on a copy; `scene` is left changed only
-// on success.
+// Errors as validate(Lighting, Scene) but for "no light"; `scene` is left changed only on
+// success.
 Expected<Sky> apply_lighting(const Lighting& lighting, Scene& scene);
+
+// kNothingToBake, saying how to add light, when a lit scene (apply_lighting's) has none: no
+// drawn emissive triangle, no punctual light with intensity, no sky. validate(Lighting, Scene)
+// is apply_lighting on a copy and then this.
+Status require_light(const Scene& lit_scene, const Sky& sky);
 
 }  // namespace clusterbake
