@@ -1,5 +1,5 @@
 """Fixtures for the client tests: the real clusterbake-server binary on a free loopback port
-(the same pattern as tests/service/conftest.py), the client package importable from client/
+(tests/service/server_process.py), the client package importable from client/
 without a pip install, and a runner for the command line.
 
 The binary is $CLUSTERBAKE_SERVER, or build/clusterbake-server in this repository.
@@ -7,11 +7,8 @@ The binary is $CLUSTERBAKE_SERVER, or build/clusterbake-server in this repositor
 
 import json
 import os
-import re
-import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -19,75 +16,22 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 CLIENT_DIR = REPO / "client"
 SERVICE_TESTS = REPO / "tests" / "service"  # scenes.py: the generated test scenes (read only)
-SERVER_BINARY = Path(os.environ.get("CLUSTERBAKE_SERVER", REPO / "build" / "clusterbake-server"))
-if not SERVER_BINARY.is_absolute():
-    SERVER_BINARY = (Path.cwd() / SERVER_BINARY).resolve()
 SHARED_SCENES = REPO.parent / "shared" / "scenes"
-LISTENING = re.compile(r"clusterbake-server: listening on (http://\S+):(\d+)")
 
 for path in (CLIENT_DIR, SERVICE_TESTS, Path(__file__).resolve().parent):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 
 from clusterbake_client import Client  # noqa: E402
+from server_process import ServerProcess  # noqa: E402
 
 
-class Server:
-    """One running clusterbake-server process and its log (stderr lines)."""
+class Server(ServerProcess):
+    """The server as the client tests use it: `url` is its base URL."""
 
-    def __init__(self, cache_dir, args=(), start_timeout=30.0):
-        if not SERVER_BINARY.exists():
-            raise RuntimeError(f"{SERVER_BINARY} does not exist: build the clusterbake-server "
-                               "target first, or set CLUSTERBAKE_SERVER")
-        self.cache_dir = Path(cache_dir)
-        self.args = list(args)
-        self.lines = []
-        self._lock = threading.Lock()
-        self._ready = threading.Event()
-        self.url = None
-        self.process = subprocess.Popen(
-            [str(SERVER_BINARY), "--port", "0", "--cache-dir", str(self.cache_dir), *self.args],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        self._reader = threading.Thread(target=self._read_log, daemon=True)
-        self._reader.start()
-        if not self._ready.wait(start_timeout):
-            self.stop(signal.SIGKILL)
-            raise RuntimeError("the server did not print its listening line:\n" + self.log())
-
-    def _read_log(self):
-        for raw in self.process.stderr:
-            line = raw.decode("utf-8", "replace").rstrip("\n")
-            with self._lock:
-                self.lines.append(line)
-            match = LISTENING.search(line)
-            if match and not self._ready.is_set():
-                self.url = f"{match.group(1)}:{match.group(2)}"
-                self._ready.set()
-
-    def log(self):
-        with self._lock:
-            return "\n".join(self.lines)
-
-    def access_lines(self, path_part=""):
-        """The decoded access lines whose path contains `path_part`."""
-        out = []
-        for line in self.log().splitlines():
-            if line.startswith("access "):
-                entry = json.loads(line[len("access "):])
-                if path_part in entry.get("path", ""):
-                    out.append(entry)
-        return out
-
-    def stop(self, sig=signal.SIGTERM, timeout=20.0):
-        if self.process.poll() is None:
-            self.process.send_signal(sig)
-            try:
-                self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        self._reader.join(5)
-        return self.process.returncode
+    @property
+    def url(self):
+        return self.base_url
 
 
 @pytest.fixture

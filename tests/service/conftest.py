@@ -6,62 +6,22 @@ in. Each server gets its own cache directory under pytest's tmp_path unless a te
 "listening on" line; it is stopped (SIGTERM, then SIGKILL) after the test.
 """
 
-import os
-import re
-import signal
-import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
 import requests
 
 REPO = Path(__file__).resolve().parents[2]
-SERVER_BINARY = Path(os.environ.get("CLUSTERBAKE_SERVER", REPO / "build" / "clusterbake-server"))
 SHARED_SCENES = REPO.parent / "shared" / "scenes"
-LISTENING = re.compile(r"clusterbake-server: listening on (http://\S+):(\d+)")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from server_process import ServerProcess  # noqa: E402
 
-class Server:
-    """One running clusterbake-server process and its log (stderr lines, kept in order)."""
 
-    def __init__(self, cache_dir, args=(), start_timeout=30.0):
-        if not SERVER_BINARY.exists():
-            raise RuntimeError(f"{SERVER_BINARY} does not exist: build the clusterbake-server "
-                               "target first, or set CLUSTERBAKE_SERVER")
-        self.cache_dir = Path(cache_dir)
-        self.args = list(args)
-        self.lines = []
-        self._lock = threading.Lock()
-        self._ready = threading.Event()
-        self.base_url = None
-        self.process = subprocess.Popen(
-            [str(SERVER_BINARY), "--port", "0", "--cache-dir", str(self.cache_dir), *self.args],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        self._reader = threading.Thread(target=self._read_log, daemon=True)
-        self._reader.start()
-        if not self._ready.wait(start_timeout):
-            self.kill()
-            raise RuntimeError("the server did not print its listening line:\n" + self.log())
-
-    def _read_log(self):
-        for raw in self.process.stderr:
-            line = raw.decode("utf-8", "replace").rstrip("\n")
-            with self._lock:
-                self.lines.append(line)
-            match = LISTENING.search(line)
-            if match and not self._ready.is_set():
-                self.base_url = f"{match.group(1)}:{match.group(2)}"
-                self.port = int(match.group(2))
-                self._ready.set()
-
-    @property
-    def pid(self):
-        return self.process.pid
+class Server(ServerProcess):
+    """A server with request helpers for the service tests."""
 
     # A new connection per request (no shared Session): tests call from many threads at once.
     def url(self, path):
@@ -85,10 +45,6 @@ class Server:
         self._defaults(kw, 60)
         return requests.delete(self.url(path), **kw)
 
-    def log(self):
-        with self._lock:
-            return "\n".join(self.lines)
-
     def peak_rss_kb(self):
         """VmHWM of the running server, kB (Linux)."""
         with open(f"/proc/{self.pid}/status") as status:
@@ -100,21 +56,6 @@ class Server:
     def healthy(self):
         response = self.get("/healthz", timeout=10)
         return response.status_code == 200 and response.json() == {"status": "ok"}
-
-    def stop(self, sig=signal.SIGTERM, timeout=20.0):
-        """Sends `sig` and waits; the exit code (SIGKILL after `timeout`)."""
-        if self.process.poll() is None:
-            self.process.send_signal(sig)
-            try:
-                self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        self._reader.join(5)
-        return self.process.returncode
-
-    def kill(self):
-        return self.stop(signal.SIGKILL)
 
 
 def assert_no_sanitizer_report(server):

@@ -2,7 +2,7 @@
 
 import subprocess
 
-from conftest import SERVER_BINARY
+from server_process import SERVER_BINARY
 
 
 def run(*args):
