@@ -24,6 +24,7 @@
 #include "clusterbake/refined_mesh.h"
 #include "clusterbake/two_sided.h"
 #include "clusterbake/vertex_fit.h"
+#include "clusterbake/vertex_gather.h"
 #include "prepared_hierarchy.h"
 
 namespace clusterbake {
@@ -265,6 +266,22 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, output_element);
         if (!refined) return refined.status();
         if (cancelled()) return kCancelledStatus;
+        std::string values_why = "vertex values L2-fitted to the leaves (vertex_values: fit)";
+        if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
+            const auto gather_start = Clock::now();
+            FinalGatherSettings gather_settings;
+            gather_settings.rays = settings.vertex_rays;
+            const FinalGather gather(solver, *solution, visibility->get(), &*sky, gather_settings);
+            VertexGatherStats gathered;
+            if (!gather_vertex_values(solver, *solution, output_element, gather, *refined,
+                                      cancelled, &gathered))
+                return kCancelledStatus;
+            report.vertex_rays = gather.rays();
+            values_why = "vertex values gathered at " + std::to_string(gathered.vertices) +
+                         " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
+                         std::to_string(gather.rays()) + " rays, " +
+                         number_text(seconds_since(gather_start)) + " s)";
+        }
         // As in original mode: H and B are >= 0 by definition, so where the L2 fit undershoots
         // beside a sharp change the value is clamped to 0 (and counted).
         for (RefinedObject& object : refined->objects)
@@ -286,7 +303,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                      " triangles (crack-free: " + std::to_string(refined->balance_splits) +
                      " balance splits, " + std::to_string(refined->anchored_leaves) +
                      " anchored leaves; " + std::to_string(refined->split_vertices) +
-                     " vertices split where the light jumps)";
+                     " vertices split where the light jumps); " + values_why;
         if (want_preview) {
             RefinedWorldScene world = refined_world_scene(scene, *refined);
             preview_corners = radiance_corners(world.scene, world.irradiance);

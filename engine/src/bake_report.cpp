@@ -47,6 +47,7 @@ std::string report_json(const BakeReport& r, int indent) {
     out["clamped_vertex_channels"] = r.clamped_vertex_channels;
     out["output_triangles"] = r.output_triangles;
     out["probe_rays"] = r.probe_rays;
+    out["vertex_rays"] = r.vertex_rays;
     out["relight"] = {{"links_reused", r.links_reused},
                       {"reused_links", r.reused_links},
                       {"why", r.relight_why}};

@@ -17,6 +17,8 @@ constexpr SettingKey kKeys[] = {
     {"oracle", "string", "\"error\"", "\"error\" | \"bf\""},
     {"sharp", "boolean", "true", ""},
     {"mesh", "string", "\"refined\"", "\"refined\" | \"original\""},
+    {"vertex_values", "string", "\"gather\"", "\"gather\" | \"fit\""},
+    {"vertex_rays", "integer", "512", "[1, 65536]"},
     {"output", "string", "\"lighting\"", "\"lighting\" | \"radiance\""},
     {"exposure", "number", "1", "(0, 1e30]"},
     {"threads", "integer", "0", "[0, 1024], 0 = all"},
@@ -181,6 +183,10 @@ Status parse_key(const std::string& key, const json& v, BakeOptions& o) {
     if (key == "mesh")
         return choice(v, key, {"refined", "original"}, {S::Mesh::kRefined, S::Mesh::kOriginal},
                       s.mesh);
+    if (key == "vertex_values")
+        return choice(v, key, {"gather", "fit"},
+                      {S::VertexValues::kGather, S::VertexValues::kFit}, s.vertex_values);
+    if (key == "vertex_rays") return set_int(s.vertex_rays, 1, 65536);
     if (key == "output")
         return choice(v, key, {"lighting", "radiance"},
                       {S::Output::kLighting, S::Output::kRadiance}, s.output);
@@ -233,6 +239,7 @@ Status BakeSettings::validate() const {
     if (preview_width < 16 || preview_width > 8192) return out_of_range("preview_width", preview_width);
     if (preview_height < 16 || preview_height > 8192)
         return out_of_range("preview_height", preview_height);
+    if (vertex_rays < 1 || vertex_rays > 65536) return out_of_range("vertex_rays", vertex_rays);
     if (probes.size() > kMaxProbes)
         return bad("probes: at most " + std::to_string(kMaxProbes) + ", got " +
                    std::to_string(probes.size()));

@@ -31,7 +31,8 @@ namespace {
 
 constexpr std::string_view kUsage =
     "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf] [--no-sharp]\n"
-    "                        [--mesh refined|original] [--output lighting|radiance]\n"
+    "                        [--mesh refined|original] [--vertex-values gather|fit]\n"
+    "                        [--vertex-rays N] [--output lighting|radiance]\n"
     "                        [--emission NAME=R,G,B]... [--emission-scale R,G,B]\n"
     "                        [--sky R,G,B] [--sky-exr FILE] [--exposure X] [--threads N]\n"
     "                        [--max-seconds S] [--cache-dir DIR] [--report R.json]\n"
@@ -50,6 +51,10 @@ constexpr std::string_view kUsage =
     "                    more times there, radiosity.h); --sharp, the default, is accepted\n"
     "  --mesh            refined = the solver's elements become the triangles, crack-free\n"
     "                    (default); original = the input topology, vertex values L2-fitted\n"
+    "  --vertex-values   the refined mesh's vertex values: gather = gathered at each vertex\n"
+    "                    from the solved radiosity (default), fit = the L2 fit of the leaf\n"
+    "                    elements' averages (for comparison)\n"
+    "  --vertex-rays     shadow rays per vertex gather, [1, 65536] (default 512)\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
     "                    the reflected radiance), radiance = B / pi (the final look)\n"
     "  --emission        set the emitted radiance Le (glTF nits, linear RGB) of every material\n"
@@ -83,6 +88,8 @@ struct Options {
     RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
     bool sharp = true;  // --no-sharp: RadiositySettings::ignore_sharp_changes
     std::string mesh = "refined";
+    BakeSettings::VertexValues vertex_values = BakeSettings::VertexValues::kGather;
+    int vertex_rays = BakeSettings{}.vertex_rays;
     double max_seconds = 0.0;
     ExportOptions::Output output = ExportOptions::Output::kLighting;
     SceneOptions scene_options;
@@ -114,7 +121,8 @@ Expected<Options> parse(Args& args) {
             if (!v) return v.status();
             (arg == "--preview" ? o.preview : o.preview_exr) = *v;
         } else if (arg == "-o" || arg == "--eps" || arg == "--output" || arg == "--exposure" ||
-                   arg == "--oracle" || arg == "--mesh" || arg == "--max-seconds" || arg == "--threads" ||
+                   arg == "--oracle" || arg == "--mesh" || arg == "--vertex-values" ||
+                   arg == "--vertex-rays" || arg == "--max-seconds" || arg == "--threads" ||
                    arg == "--cache-dir" || arg == "--report" || arg == "--probes" ||
                    arg == "--probes-out") {
             Expected<std::string> v = args.value_of(arg);
@@ -132,7 +140,22 @@ Expected<Options> parse(Args& args) {
             if (arg == "--threads") parsed = assign(parse_threads(*v), o.threads);
             if (arg == "--max-seconds")
                 parsed = assign(parse_number(*v, arg, 0.0, 1e9, kOpen), o.max_seconds);
+            if (arg == "--vertex-rays") {
+                double rays = 0.0;
+                parsed = assign(parse_number(*v, arg, 1.0, 65536.0, false), rays);
+                if (parsed && rays != std::floor(rays))
+                    parsed = Status(StatusCode::kInvalidInput,
+                                    "--vertex-rays: expected a whole number, got '" + *v + "'");
+                o.vertex_rays = int(rays);
+            }
             if (!parsed) return parsed;
+            if (arg == "--vertex-values") {
+                if (*v != "gather" && *v != "fit")
+                    return Status(StatusCode::kInvalidInput,
+                                  "--vertex-values: expected gather or fit, got '" + *v + "'");
+                o.vertex_values = *v == "gather" ? BakeSettings::VertexValues::kGather
+                                                 : BakeSettings::VertexValues::kFit;
+            }
             if (arg == "--oracle") {
                 if (*v == "error") {
                     o.oracle = RadiositySettings::Oracle::kError;
@@ -217,6 +240,8 @@ BakeSettings bake_settings_of(const Options& o, std::vector<Probe> probes) {
                                                           : BakeSettings::Oracle::kError;
     s.sharp = o.sharp;
     s.mesh = o.mesh == "refined" ? BakeSettings::Mesh::kRefined : BakeSettings::Mesh::kOriginal;
+    s.vertex_values = o.vertex_values;
+    s.vertex_rays = o.vertex_rays;
     s.output = o.output == ExportOptions::Output::kRadiance ? BakeSettings::Output::kRadiance
                                                             : BakeSettings::Output::kLighting;
     s.exposure = o.exposure;

@@ -277,7 +277,12 @@ TEST(BakeApi, ACancelStopsTheBakeWithinASecond) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - cancel_time).count();
     ASSERT_FALSE(result) << "the bake finished before the cancel";
     EXPECT_EQ(result.status().code(), StatusCode::kCancelled);
-    EXPECT_LT(seconds, 1.0) << "the bake took " << seconds << " s to stop";
+#ifdef CLUSTERBAKE_SANITIZED
+    constexpr double kLimit = 5.0;  // the sanitizers run the work between polls ~10x slower
+#else
+    constexpr double kLimit = 1.0;
+#endif
+    EXPECT_LT(seconds, kLimit) << "the bake took " << seconds << " s to stop";
     EXPECT_TRUE(progress.snapshot().cancelled);
 }
 

@@ -178,11 +178,17 @@ struct BakeSettings {
     enum class ClusterTransfer { kDirectional, kIsotropic };
     enum class Iteration { kGaussSeidel, kJacobi };
     enum class InitialLinking { kRootSelfLink, kQuadratic };
+    enum class VertexValues { kGather, kFit };
 
     double eps = 0.002;        // "eps" (0, 1]: refinement threshold, relative to the largest B
     Oracle oracle = Oracle::kError;  // "oracle": "error" | "bf"
     bool sharp = true;         // "sharp": resolve sharp changes of light (radiosity.h)
     Mesh mesh = Mesh::kRefined;      // "mesh": "refined" | "original"
+    // "vertex_values": "gather" = the refined mesh's vertex values gathered at each vertex
+    // from the solved radiosity (vertex_gather.h), "fit" = the L2 fit of the leaves' averages
+    // (the earlier output, for comparison). The original mesh is always fitted.
+    VertexValues vertex_values = VertexValues::kGather;
+    int vertex_rays = 512;     // "vertex_rays" [1, 65536]: shadow rays per vertex gather
     Output output = Output::kLighting;  // "output": "lighting" (H / pi) | "radiance" (B / pi)
     double exposure = 1.0;     // "exposure" (0, 1e30]: multiplier on COLOR_0 before clamping
     unsigned threads = 0;      // "threads" [0, 1024]: worker threads, 0 = all
@@ -298,6 +304,7 @@ struct BakeReport {
     size_t clamped_vertex_channels = 0;    // fitted values below 0, clamped
     size_t output_triangles = 0;           // triangles in the GLB's baked primitives
     size_t probe_rays = 0;                 // shadow rays of the final gather at the probes
+    size_t vertex_rays = 0;                // shadow rays of the gather at the output vertices
     // Re-lighting (Relight): whether the solve started from an earlier bake's links, how many,
     // and why it did or did not.
     bool links_reused = false;

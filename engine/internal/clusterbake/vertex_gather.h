@@ -1,0 +1,49 @@
+// The refined mesh's vertex values gathered at the vertices themselves (final_gather.h), instead
+// of the L2 fit of the leaves' area averages (vertex_fit.h).
+//
+// Why: a renderer interpolates vertex values linearly, so what the GLB shows at a point is a
+// blend of the values at its triangle's corners. The fit of piecewise-constant leaf values
+// flattens every peak and every gradient to the leaves' averages and overshoots beside jumps
+// (measured on the Cornell box of ../shared: 4.7% RMS at the default eps where the same solve
+// gathered at the probes gives 1.4%); a gather at the vertex is the irradiance of that very
+// point, with exact geometry, and only the interpolation between vertices is left as error,
+// which the refinement keeps small where the light varies.
+//
+// Per vertex, its adjacent triangles are grouped by the plane of their solver triangle (a vertex
+// on a crease, or on a box's corner shared by three faces, belongs to several); each group is
+// gathered once on its own plane, and the vertex takes the area-weighted mean, as the fit would
+// weigh the sides. A vertex copy made where the light jumps (refined_mesh.h, step 4) is gathered
+// a little inside its own triangles (kSplitInset of the way to their centroid), so that each copy
+// keeps its side's light. B = pi Le + rho H with the group's material.
+//
+// Each vertex is seeded by (object, vertex), so the values are the same for any thread count.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <span>
+
+#include "clusterbake/final_gather.h"
+#include "clusterbake/radiosity.h"
+#include "clusterbake/refined_mesh.h"
+#include "clusterbake/scene.h"
+
+namespace clusterbake {
+
+struct VertexGatherStats {
+    size_t vertices = 0;  // vertices given gathered values
+    size_t gathers = 0;   // point gathers (a vertex on several planes takes one per plane)
+};
+
+// Replaces each object's irradiance (and radiosity, when the object has it) with values
+// gathered at its vertices. `solver` is the solved scene (with its twins), `output_element` per
+// input triangle the solver element whose subtree covers it (as build_refined_mesh took it).
+// `cancelled` is polled between batches; it returns true to stop (the mesh is then partly
+// gathered and must not be used). Returns false when cancelled.
+bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution,
+                          std::span<const uint32_t> output_element, const FinalGather& gather,
+                          RefinedMesh& mesh, const std::function<bool()>& cancelled,
+                          VertexGatherStats* stats = nullptr);
+
+}  // namespace clusterbake

@@ -1,0 +1,136 @@
+#include "clusterbake/vertex_gather.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cstring>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace clusterbake {
+namespace {
+
+constexpr float kPi = 3.14159265f;
+// How far a vertex copy at a jump of light moves toward its own triangles' centroid before it
+// gathers: enough to be on its side of the jump, little enough to stay near the vertex.
+constexpr float kSplitInset = 0.25f;
+// Adjacent triangles whose solver normals agree this closely gather as one plane.
+constexpr float kSamePlane = 0.9999f;
+
+// Per vertex, the triangles that use it (compressed rows).
+struct Adjacency {
+    std::vector<uint32_t> first;  // vertex_count + 1 offsets into triangles
+    std::vector<uint32_t> triangles;
+};
+
+Adjacency adjacency(const RefinedObject& r) {
+    Adjacency a;
+    a.first.assign(r.vertices.size() + 1, 0);
+    for (const auto& t : r.triangles)
+        for (uint32_t v : t) ++a.first[v + 1];
+    for (size_t v = 0; v < r.vertices.size(); ++v) a.first[v + 1] += a.first[v];
+    a.triangles.resize(a.first.back());
+    std::vector<uint32_t> next(a.first.begin(), a.first.end() - 1);
+    for (uint32_t i = 0; i < r.triangles.size(); ++i)
+        for (uint32_t v : r.triangles[i]) a.triangles[next[v]++] = i;
+    return a;
+}
+
+// Whether each vertex shares its position with another vertex of the object (a copy made where
+// the light jumps).
+std::vector<uint8_t> shared_positions(const RefinedObject& r) {
+    std::vector<uint32_t> order(r.vertices.size());
+    for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+    auto key = [&](uint32_t v) {
+        const Vec3f& p = r.vertices[v].position;
+        std::array<uint32_t, 3> bits;
+        std::memcpy(bits.data(), &p.x, 4);
+        std::memcpy(bits.data() + 1, &p.y, 4);
+        std::memcpy(bits.data() + 2, &p.z, 4);
+        return bits;
+    };
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key(a) < key(b); });
+    std::vector<uint8_t> shared(r.vertices.size(), 0);
+    for (size_t i = 1; i < order.size(); ++i)
+        if (key(order[i]) == key(order[i - 1])) shared[order[i]] = shared[order[i - 1]] = 1;
+    return shared;
+}
+
+}  // namespace
+
+bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution,
+                          std::span<const uint32_t> output_element, const FinalGather& gather,
+                          RefinedMesh& mesh, const std::function<bool()>& cancelled,
+                          VertexGatherStats* stats) {
+    std::atomic<size_t> gathers{0};
+    std::atomic<bool> stop{false};
+    size_t vertices = 0;
+    for (size_t o = 0; o < mesh.objects.size() && !stop; ++o) {
+        RefinedObject& r = mesh.objects[o];
+        if (r.irradiance.empty()) continue;
+        const Adjacency adjacent = adjacency(r);
+        const std::vector<uint8_t> shared = shared_positions(r);
+        const bool with_radiosity = !r.radiosity.empty();
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(r.vertices.size()), 64),
+                          [&](const tbb::blocked_range<uint32_t>& range) {
+            if (stop.load(std::memory_order_relaxed) || cancelled()) {
+                stop = true;
+                return;
+            }
+            struct Plane {
+                uint32_t triangle;  // the solver triangle gathered on
+                Vec3f centroid_sum;
+                float area = 0.0f;
+                uint32_t count = 0;
+            };
+            std::vector<Plane> planes;
+            for (uint32_t v = range.begin(); v != range.end(); ++v) {
+                planes.clear();
+                for (uint32_t k = adjacent.first[v]; k < adjacent.first[v + 1]; ++k) {
+                    const uint32_t i = adjacent.triangles[k];
+                    const uint32_t st =
+                        solution.elements.triangle(output_element[r.source_triangle[i]]);
+                    const Vec3f n = solver.normal[st];
+                    auto same = std::find_if(planes.begin(), planes.end(), [&](const Plane& p) {
+                        return dot(solver.normal[p.triangle], n) > kSamePlane;
+                    });
+                    if (same == planes.end()) same = planes.insert(planes.end(), Plane{st, {}});
+                    const auto& t = r.triangles[i];
+                    same->centroid_sum += (r.vertices[t[0]].position + r.vertices[t[1]].position +
+                                           r.vertices[t[2]].position) *
+                                          (1.0f / 3.0f);
+                    same->area += r.area[i];
+                    ++same->count;
+                }
+                if (planes.empty()) continue;  // no triangle uses it: keeps its fitted value
+                Vec3f h{}, b{};
+                float weight = 0.0f;
+                for (size_t g = 0; g < planes.size(); ++g) {
+                    const Plane& p = planes[g];
+                    Vec3f x = r.vertices[v].position;
+                    if (shared[v]) x = x + (p.centroid_sum * (1.0f / float(p.count)) - x) * kSplitInset;
+                    const uint64_t index = (uint64_t(o) << 40) ^ (uint64_t(v) << 4) ^ g;
+                    const Vec3f hg = gather.irradiance(x, p.triangle, index);
+                    const Material& m = solver.materials[solver.material[p.triangle]];
+                    const float w = planes.size() == 1 ? 1.0f : std::max(p.area, 1e-30f);
+                    h += hg * w;
+                    b += (m.emission * kPi + m.reflectance * hg) * w;
+                    weight += w;
+                }
+                gathers.fetch_add(planes.size(), std::memory_order_relaxed);
+                r.irradiance[v] = h * (1.0f / weight);
+                if (with_radiosity) r.radiosity[v] = b * (1.0f / weight);
+            }
+        });
+        vertices += r.vertices.size();
+    }
+    if (stats) {
+        stats->vertices = vertices;
+        stats->gathers = gathers.load();
+    }
+    return !stop;
+}
+
+}  // namespace clusterbake
