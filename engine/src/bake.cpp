@@ -269,9 +269,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         std::string values_why = "vertex values L2-fitted to the leaves (vertex_values: fit)";
         if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
             const auto gather_start = Clock::now();
-            FinalGatherSettings gather_settings;
-            gather_settings.rays = settings.vertex_rays;
-            const FinalGather gather(solver, *solution, visibility->get(), &*sky, gather_settings);
+            const FinalGather gather(solver, *solution, visibility->get(), &*sky,
+                                     vertex_gather_settings(settings.vertex_rays));
             VertexGatherStats gathered;
             if (!gather_vertex_values(solver, *solution, output_element, gather, *refined,
                                       cancelled, &gathered))

@@ -14,6 +14,8 @@
 namespace clusterbake {
 namespace {
 
+constexpr float kPiF = 3.14159265f;
+
 // One sender's unoccluded contribution F(x -> q) * B_q, and its share of the ray budget.
 struct Share {
     uint32_t element;
@@ -29,12 +31,24 @@ bool behind(const Bounds3f& b, Vec3f x, Vec3f n) {
     return dot(far - x, n) <= 0.0f;
 }
 
+// Whether every point of box b lies strictly in front of the plane through x with normal n.
+bool in_front(const Bounds3f& b, Vec3f x, Vec3f n) {
+    const Vec3f near{n.x > 0 ? b.lower.x : b.upper.x, n.y > 0 ? b.lower.y : b.upper.y,
+                     n.z > 0 ? b.lower.z : b.upper.z};
+    return dot(near - x, n) > 0.0f;
+}
+
 // Per split surface element, how far its leaves' B spread: (max - min) / mean of the largest
-// channel; infinite for an unlit one, 0 for leaves and clusters (never gathered as one).
-std::vector<float> relative_spreads(const RadiositySolution& solution) {
+// channel (`relative`; infinite for an unlit one) and max - min (`absolute`); 0 for leaves and
+// clusters (never gathered as one).
+struct Spreads {
+    std::vector<float> relative, absolute;
+};
+
+Spreads leaf_spreads(const RadiositySolution& solution) {
     const ElementHierarchy& elements = solution.elements;
     std::vector<Vec3f> lo(elements.size()), hi(elements.size());
-    std::vector<float> spread(elements.size(), 0.0f);
+    Spreads out{std::vector<float>(elements.size(), 0.0f), std::vector<float>(elements.size(), 0.0f)};
     // Children of a split surface have larger ids than their parent: one pass from the end.
     for (size_t i = elements.size(); i-- > 0;) {
         const uint32_t e = uint32_t(i);
@@ -47,9 +61,11 @@ std::vector<float> relative_spreads(const RadiositySolution& solution) {
             hi[e] = max(hi[e], hi[elements.child(e, j)]);
         }
         const float mean = max_component(solution.radiosity[e]);
-        if (k > 0) spread[e] = mean > 0.0f ? max_component(hi[e] - lo[e]) / mean : INFINITY;
+        if (k == 0) continue;
+        out.absolute[e] = max_component(hi[e] - lo[e]);
+        out.relative[e] = mean > 0.0f ? out.absolute[e] / mean : INFINITY;
     }
-    return spread;
+    return out;
 }
 
 }  // namespace
@@ -61,9 +77,12 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
       // Without a sky, DirectLight's escape directions only feed the solver's normalisation.
       direct_(scene, sky, visibility,
               sky && sky->emits() ? std::clamp(settings.sky_samples, 1, 4096) : 1),
-      settings_(settings), spread_(relative_spreads(solution)),
+      settings_(settings),
       regather_state_(solution.elements.size()), regathered_(solution.elements.size()),
       geometry_(solution.elements.size()) {
+    Spreads spreads = leaf_spreads(solution);
+    spread_ = std::move(spreads.relative);
+    spread_absolute_ = std::move(spreads.absolute);
     // Every point's walk asks these of many elements: once per element here.
     const ElementHierarchy& elements = solution.elements;
     tbb::parallel_for(size_t(0), elements.size(), [&](size_t i) {
@@ -76,8 +95,30 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
             for (const Vec3f& v : c)
                 g.radius2 = std::max(g.radius2, dot(v - g.centroid, v - g.centroid));
             g.triangle = prepare_triangle(c[0], c[1], c[2]);
+        } else {
+            const Vec3f half = g.bounds.extent() * 0.5f;
+            g.radius2 = dot(half, half);
         }
     });
+    if (settings_.cluster_share > 0.0) {
+        const ClusterTree& tree = elements.tree();
+        cluster_moments_.resize(tree.node_count());
+        tbb::parallel_for(size_t(0), tree.node_count(), [&](size_t c) {
+            if (tree.is_leaf(uint32_t(c))) return;
+            ClusterMoments& m = cluster_moments_[c];
+            const ClusterNode& node = tree.nodes[c];
+            for (uint32_t p = node.first_triangle; p < node.first_triangle + node.triangle_count;
+                 ++p) {
+                const uint32_t t = tree.triangle_order[p];
+                const Vec3f n = scene.normal[t];
+                const Vec3f a{std::fabs(n.x), std::fabs(n.y), std::fabs(n.z)};
+                const int axis = a.x >= a.y && a.x >= a.z ? 0 : (a.y >= a.z ? 1 : 2);
+                const int bin = 2 * axis + (n[axis] < 0.0f ? 1 : 0);
+                const Vec3f w = solution.radiosity[elements.element_of_triangle(t)] * scene.area[t];
+                for (int k = 0; k < 3; ++k) m.moment[size_t(bin)][size_t(k)] += n * w[k];
+            }
+        });
+    }
     settings_.rays = std::clamp(settings_.rays, 1, 1'000'000);
     settings_.near_rays = std::clamp(settings_.near_rays, 1, 1'000'000);
 }
@@ -87,10 +128,23 @@ bool FinalGather::at_least_radii_away(uint32_t e, Vec3f x, double radii) const {
     return double(dot(g.centroid - x, g.centroid - x)) >= radii * radii * double(g.radius2);
 }
 
+Vec3f FinalGather::cluster_irradiance(uint32_t c, Vec3f x, Vec3f n) const {
+    const Vec3f to = geometry_[c].centroid - x;
+    const float d2 = dot(to, to);
+    if (!(d2 > 0.0f)) return {};
+    const Vec3f u = to * (-1.0f / std::sqrt(d2));  // from the cluster toward x
+    const float receiver_cos = -dot(n, u);
+    if (!(receiver_cos > 0.0f)) return {};
+    Vec3f intensity{};  // times pi
+    for (const std::array<Vec3f, 3>& bin : cluster_moments_[c].moment)
+        for (int k = 0; k < 3; ++k) intensity[k] += std::max(0.0f, dot(bin[size_t(k)], u));
+    return intensity * (receiver_cos / (kPiF * d2));
+}
+
 size_t FinalGather::rays() const { return rays_.load(std::memory_order_relaxed); }
 
-Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index) const {
-    return gather(x, triangle, index, settings_.rays, settings_.near_radii > 0.0);
+Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected) const {
+    return gather(x, triangle, index, settings_.rays, settings_.near_radii > 0.0, expected);
 }
 
 bool FinalGather::sees(Vec3f x, uint32_t triangle, uint32_t e) const {
@@ -126,17 +180,18 @@ Vec3f FinalGather::regather(uint32_t e) const {
     // Seeded by the element alone: every point near it sees the same re-gathered B.
     const uint64_t index = mix_bits(0x6e6561725f6761ull ^ e);
     const Vec3f h = gather(geometry_[e].centroid, elements.triangle(e), index,
-                           settings_.near_rays, false);
+                           settings_.near_rays, false, max_component(solution_.irradiance[e]));
     const Vec3f rho = scene_.materials[elements.material(e)].reflectance;
     return max(solution_.radiosity[e] + rho * (h - solution_.irradiance[e]), Vec3f{});
 }
 
 Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget,
-                          bool regather_near) const {
+                          bool regather_near, float expected) const {
     const ElementHierarchy& elements = solution_.elements;
     const Vec3f n = scene_.normal[triangle];
     const Vec3d x_double = to_double(x), n_double = normalize(to_double(n));
     const float far_spread = regather_near ? settings_.far_spread : settings_.near_far_spread;
+    const double sender_budget = settings_.sender_budget * double(expected);
 
     // Unoccluded pass over the element tree, skipping what cannot send light to x.
     std::vector<Share> shares;
@@ -152,16 +207,35 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         if (surface && elements.triangle(e) == triangle) continue;
         const uint32_t k = elements.child_count(e);
         // A far, evenly lit split surface is one sender (FinalGatherSettings::far_radii).
-        const bool as_one = k > 0 && surface && settings_.far_radii > 0.0 &&
-                            spread_[e] <= far_spread &&
-                            at_least_radii_away(e, x, settings_.far_radii);
+        bool as_one = k > 0 && surface && settings_.far_radii > 0.0 &&
+                      spread_[e] <= far_spread && at_least_radii_away(e, x, settings_.far_radii);
+        auto form_factor = [&] {
+            return point_to_triangle_form_factor(x_double, n_double, geometry_[e].triangle,
+                                                 Sidedness::kOneSided, FarSenders::kFarQuadrature);
+        };
+        double f = -1.0;  // not computed yet
+        if (k > 0 && surface && !as_one && sender_budget > 0.0 &&
+            at_least_radii_away(e, x, settings_.near_radii)) {
+            f = form_factor();
+            as_one = f * double(spread_absolute_[e]) <= sender_budget;
+        }
+        if (!surface && !cluster_moments_.empty() && sender_budget > 0.0 &&
+            at_least_radii_away(e, x, settings_.far_radii) && in_front(geometry_[e].bounds, x, n)) {
+            const Vec3f h = cluster_irradiance(e, x, n);
+            const double w = double(h.x) + h.y + h.z;
+            if (max_component(h) <= settings_.cluster_share * double(expected)) {
+                if (w > 0.0) {
+                    shares.push_back({e, h, w});
+                    total += w;
+                }
+                continue;
+            }
+        }
         if (k > 0 && !as_one) {
             for (uint32_t i = 0; i < k; ++i) stack.push_back(elements.child(e, i));
             continue;
         }
-        const double f = point_to_triangle_form_factor(x_double, n_double, geometry_[e].triangle,
-                                                       Sidedness::kOneSided,
-                                                       FarSenders::kFarQuadrature);
+        if (f < 0.0) f = form_factor();
         if (!(f > 0.0)) continue;
         const bool near = regather_near && k == 0 && f >= settings_.near_min_form_factor &&
                           !at_least_radii_away(e, x, settings_.near_radii) &&
@@ -207,6 +281,29 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         const int count = int(std::ceil(cum - offset) - std::ceil(lo - offset));
         if (count <= 0) continue;
         weight[i] = m >= 1.0 ? 1.0f : float(1.0 / m);
+        if (elements.is_cluster(s.element)) {
+            // A cluster gathered as one: each ray to a point on one of its triangles, the
+            // triangles stratified along the cluster's order (spatially coherent).
+            const ClusterNode& node = elements.tree().nodes[s.element];
+            for (int k = 0; k < count; ++k) {
+                const uint32_t p = node.first_triangle +
+                                   std::min(node.triangle_count - 1,
+                                            uint32_t((k + rng.next_double()) / count *
+                                                     node.triangle_count));
+                const uint32_t st = elements.tree().triangle_order[p];
+                const TriangleSample q = uniform_triangle_sample(rng.next_double(), rng.next_double());
+                const Vec3f y = scene_.p0[st] * q.w0 + scene_.p1[st] * q.w1 + scene_.p2[st] * q.w2;
+                const Vec3f d = y - x;
+                const float r2 = dot(d, d);
+                const float kernel =
+                    r2 > 0.0f ? std::max(0.0f, dot(n, d)) *
+                                    std::max(0.0f, -dot(scene_.normal[st], d)) / (r2 * r2)
+                              : 0.0f;
+                segments.push_back({x, y, triangle, st});
+                rays.push_back({i, kernel});
+            }
+            continue;
+        }
         const std::array<Vec3f, 3>& c = elements.corners(s.element);
         const Triangle t{c[0], c[1], c[2]};
         const Vec3f ns = elements.normal(s.element);

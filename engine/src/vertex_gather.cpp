@@ -60,6 +60,17 @@ std::vector<uint8_t> shared_positions(const RefinedObject& r) {
 
 }  // namespace
 
+FinalGatherSettings vertex_gather_settings(int rays) {
+    FinalGatherSettings s;
+    s.rays = rays;
+    // Measured on the furnished room at eps 0.03 (34k vertices, 2 cores): 23 s without either,
+    // 10 s with both, the GLB's RMS error at 200 probes 24.1% and 25.0%; on the Cornell box of
+    // ../shared 5.8% and 6.2%.
+    s.sender_budget = 0.003;
+    s.cluster_share = 0.02;
+    return s;
+}
+
 bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution,
                           std::span<const uint32_t> output_element, const FinalGather& gather,
                           RefinedMesh& mesh, const std::function<bool()>& cancelled,
@@ -84,6 +95,7 @@ bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution
                 Vec3f centroid_sum;
                 float area = 0.0f;
                 uint32_t count = 0;
+                float expected = 0.0f;  // area-weighted sum of the leaves' H (largest channel)
             };
             std::vector<Plane> planes;
             for (uint32_t v = range.begin(); v != range.end(); ++v) {
@@ -102,6 +114,7 @@ bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution
                                            r.vertices[t[2]].position) *
                                           (1.0f / 3.0f);
                     same->area += r.area[i];
+                    same->expected += r.area[i] * max_component(solution.irradiance[r.element[i]]);
                     ++same->count;
                 }
                 if (planes.empty()) continue;  // no triangle uses it: keeps its fitted value
@@ -112,7 +125,8 @@ bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution
                     Vec3f x = r.vertices[v].position;
                     if (shared[v]) x = x + (p.centroid_sum * (1.0f / float(p.count)) - x) * kSplitInset;
                     const uint64_t index = (uint64_t(o) << 40) ^ (uint64_t(v) << 4) ^ g;
-                    const Vec3f hg = gather.irradiance(x, p.triangle, index);
+                    const float expected = p.area > 0.0f ? p.expected / p.area : 0.0f;
+                    const Vec3f hg = gather.irradiance(x, p.triangle, index, expected);
                     const Material& m = solver.materials[solver.material[p.triangle]];
                     const float w = planes.size() == 1 ? 1.0f : std::max(p.area, 1e-30f);
                     h += hg * w;

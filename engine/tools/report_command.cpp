@@ -51,7 +51,8 @@ constexpr std::string_view kUsageHead =
     "                    created if missing; those four files are replaced\n"
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
     "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
-    "                    bf, isotropic, jacobi, quadratic, no_sharp (report.md says what each is)\n"
+    "                    bf, isotropic, jacobi, quadratic, no_sharp, fit (report.md\n"
+    "                    says what each is)\n"
     "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
     "                    side the bake outputs (default 200)\n"
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
@@ -103,8 +104,12 @@ struct Method {
     BakeSettings::Iteration iteration = BakeSettings::Iteration::kGaussSeidel;
     BakeSettings::InitialLinking linking = BakeSettings::InitialLinking::kRootSelfLink;
     bool no_sharp = false;  // BakeSettings::sharp false
+    // The product's solve, its output's vertex values L2-fitted (vertex_values "fit"): a line of
+    // baked values only (its gathered probes are the product's).
+    bool fit = false;
 
     void apply(BakeSettings& s) const {
+        if (fit) s.vertex_values = BakeSettings::VertexValues::kFit;
         s.oracle = oracle;
         s.cluster_transfer = transfer;
         s.iteration = iteration;
@@ -118,8 +123,10 @@ constexpr std::string_view kProductLine = "error";
 constexpr const char* kBakedLine = "error_baked";
 constexpr const char* kBakedWhat =
     "the same bakes as `error`, but each probe's value read off the baked output (the refined "
-    "mesh's L2-fitted vertex irradiance, interpolated at the probe: what a renderer of the GLB "
-    "shows) instead of gathered at the probe; seconds without the gather, with the mesh";
+    "mesh's vertex irradiance, gathered at each vertex and interpolated at the probe: what a "
+    "renderer of the GLB shows) instead of gathered at the probe; seconds without the gather at "
+    "the probes, with the mesh and its vertex gathers";
+constexpr const char* kFitLine = "fit_baked";
 
 const Method kMethods[] = {
     {kProductLine.data(), "the product: error-driven oracle, directional clusters, Gauss-Seidel, "
@@ -141,7 +148,16 @@ const Method kMethods[] = {
      BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
      BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
      true},
+    {"fit", "the product's solve with its output's vertex values L2-fitted to the leaf elements' "
+            "averages (the earlier output, vertex_values \"fit\") instead of gathered at the "
+            "vertices, read off the output mesh like error_baked (the line fit_baked)",
+     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
+     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
+     false, true},
 };
+
+// The name of a method's rows: its own, or fit_baked for the fitted output.
+std::string line_name(const Method& m) { return m.fit ? kFitLine : m.name; }
 
 Expected<std::vector<std::string>> parse_methods(const std::string& text) {
     std::vector<std::string> list;
@@ -496,7 +512,7 @@ double time_to_reach(std::vector<std::pair<double, double>> curve, double target
 void headline(std::ostringstream& md, const std::vector<Row>& rows, double reference_noise) {
     std::vector<std::string> names;
     for (const Method& m : kMethods) {
-        names.push_back(m.name);
+        names.push_back(line_name(m));
         if (names.back() == kProductLine) names.push_back(kBakedLine);
     }
     names.push_back("reference");
@@ -738,13 +754,15 @@ int run_report(Args& args, int argc, char** argv) {
         for (const Method* method : methods)
             for (double eps : o.eps_list) {
                 // The product's line also reads the probes off its baked output mesh.
-                const bool as_baked = method->name == kProductLine;
+                const bool as_baked = method->name == kProductLine || method->fit;
                 Expected<Bake> b = bake(*imported, *lighting, eps, *method, as_baked, probes,
                                         place, bar.bake_progress());
                 if (!b) return failed(b.status());
                 if (bar.progress().cancelled()) return interrupted();
                 if (round > 0) {
-                    if (Status s = again(rows, b->probe_values, b->seconds); !s) return failed(s);
+                    if (!method->fit)
+                        if (Status s = again(rows, b->probe_values, b->seconds); !s)
+                            return failed(s);
                     if (as_baked)
                         if (Status s = again(rows, b->baked_values, b->baked_seconds); !s)
                             return failed(s);
@@ -762,11 +780,12 @@ int run_report(Args& args, int argc, char** argv) {
                 row.values = std::move(b->probe_values);
                 if (as_baked) {
                     Row baked = row;
-                    baked.method = kBakedLine;
+                    baked.method = method->fit ? kFitLine : kBakedLine;
                     baked.seconds = b->baked_seconds;
-                    baked.rays = b->report.shadow_rays + b->report.direct_rays;
+                    baked.rays =
+                        b->report.shadow_rays + b->report.direct_rays + b->report.vertex_rays;
                     baked.values = std::move(b->baked_values);
-                    rows.push_back(std::move(row));
+                    if (!method->fit) rows.push_back(std::move(row));
                     rows.push_back(std::move(baked));
                     continue;
                 }
@@ -852,13 +871,13 @@ int run_report(Args& args, int argc, char** argv) {
 
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
     constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
-                                {255, 127, 14}, {227, 119, 194}};
+                                {255, 127, 14}, {227, 119, 194}, {188, 189, 34}};
     static_assert(std::size(kColors) >= std::size(kMethods), "a colour per method");
     std::vector<PlotSeries> series;
     for (const Method& method : kMethods) {
-        PlotSeries s{method.name, {}, kColors[series.size()]};
+        PlotSeries s{line_name(method), {}, kColors[series.size()]};
         for (const Row& r : rows)
-            if (r.method == method.name && r.net_rms > 0.0)
+            if (r.method == line_name(method) && r.net_rms > 0.0)
                 s.points.push_back({r.seconds, r.net_rms});
         if (!s.points.empty()) series.push_back(std::move(s));  // a skipped method has none
     }

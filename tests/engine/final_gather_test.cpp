@@ -14,6 +14,7 @@
 #include "clusterbake/sampling.h"
 #include "clusterbake/scene_generators.h"
 #include "clusterbake/two_sided.h"
+#include "clusterbake/vertex_gather.h"
 #include "solved_scene.h"
 #include "test_scenes.h"
 
@@ -273,6 +274,41 @@ TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {
     EXPECT_GT(lit, probes.size() / 2);
     EXPECT_GT(differ, 0u);
     EXPECT_LT(worst, 2e-3);
+}
+
+TEST(FinalGather, SendersWithinTheBudgetGatheredAsOneChangeLittle) {
+    // FinalGatherSettings::sender_budget and cluster_share, as the bake's vertex gathers use
+    // them, on the generated furnished room: at the centroids of 300 of its triangles, each
+    // point's expected H its leaf's, the values must stay within 1% RMS (3% at worst) of the
+    // gather without them, and differ somewhere. Without shadow rays, so that the gathers differ
+    // by the lumping alone.
+    const std::unique_ptr<SolvedScene> s = solve(make_furnished_room(1), 0.3);
+    ASSERT_TRUE(s);
+    const FinalGatherSettings lumping = vertex_gather_settings(4096);
+    const FinalGather exact(s->scene, *s->solution, nullptr, nullptr);
+    const FinalGather lumped(s->scene, *s->solution, nullptr, nullptr, lumping);
+    const size_t n = s->scene.triangle_count(), step = std::max<size_t>(1, n / 300);
+    double sum2 = 0.0, worst = 0.0;
+    size_t lit = 0, differ = 0;
+    for (size_t t = 0; t < n; t += step) {
+        const Vec3f x = (s->scene.p0[t] + s->scene.p1[t] + s->scene.p2[t]) * (1.0f / 3.0f);
+        const float expected = max_component(s->solution->triangle_irradiance(uint32_t(t)));
+        const double a = max_component(exact.irradiance(x, uint32_t(t), t));
+        const double b = max_component(lumped.irradiance(x, uint32_t(t), t, expected));
+        if (!(a > 0.0)) continue;
+        ++lit;
+        const double e = std::fabs(b - a) / a;
+        sum2 += e * e;
+        worst = std::max(worst, e);
+        differ += a != b;
+    }
+    const double rms = lit ? std::sqrt(sum2 / double(lit)) : 0.0;
+    std::printf("  %zu lit points: %zu differ, RMS %.2e, worst %.2e relative\n", lit, differ, rms,
+                worst);
+    EXPECT_GT(lit, 100u);
+    EXPECT_GT(differ, lit / 2);
+    EXPECT_LT(rms, 0.01);
+    EXPECT_LT(worst, 0.03);
 }
 
 }  // namespace

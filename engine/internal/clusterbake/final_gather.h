@@ -28,6 +28,7 @@
 // for every vertex of a large scene.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <vector>
@@ -74,6 +75,20 @@ struct FinalGatherSettings {
     double far_radii = 3.0;
     float far_spread = 0.1f;
     float near_far_spread = 0.5f;
+    // And, given the irradiance a point expects (irradiance()'s `expected`, e.g. the solver's H
+    // there), any split surface beyond near_radii whose form factor from the point times the
+    // spread of its leaves' B (largest minus smallest, the largest channel) is at most
+    // sender_budget times that: the error of taking its average B is then at most that share of
+    // the point's light. Why: a point's walk otherwise visits every lit leaf in front of it, so
+    // gathering at every vertex of a scene would cost vertices times leaves. 0 turns it off.
+    double sender_budget = 0.0;
+    // With an `expected` H, a cluster at least far_radii of its radii away and wholly in front
+    // of the point is gathered as one oriented sender when it brings at most cluster_share of
+    // that H: its triangles' B A binned by the major axis of their normals (6 bins), each bin
+    // sending max(0, sum B A n . u) toward direction u, from the cluster's centroid. Exact for
+    // axis-aligned surfaces at the centroid; the error is the far-field one of the solver's own
+    // cluster links. Its rays go to points on its triangles. 0 turns it off.
+    double cluster_share = 0.0;
 };
 
 class FinalGather {
@@ -85,16 +100,17 @@ public:
                 const Sky* sky, const FinalGatherSettings& settings = {});
 
     // H at point x on scene triangle `triangle` (on its front side, normal = its front normal).
-    // `index` decorrelates points (a probe's number).
-    Vec3f irradiance(Vec3f x, uint32_t triangle, uint64_t index) const;
+    // `index` decorrelates points (a probe's number). `expected`: roughly the H expected there
+    // (FinalGatherSettings::sender_budget; 0 = none).
+    Vec3f irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected = 0.0f) const;
 
     // Shadow rays traced so far (all threads).
     size_t rays() const;
 
 private:
     // The gather at x; near senders re-gathered when regather_near.
-    Vec3f gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget,
-                 bool regather_near) const;
+    Vec3f gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget, bool regather_near,
+                 float expected) const;
     // Leaf e's B with its irradiance gathered at its centroid (FinalGatherSettings::near_radii),
     // computed once per element and kept for the other points near it.
     Vec3f regathered_radiosity(uint32_t e) const;
@@ -113,6 +129,15 @@ private:
     DirectLight direct_;
     FinalGatherSettings settings_;
     std::vector<float> spread_;  // per element: relative spread of its leaves' B
+    std::vector<float> spread_absolute_;  // per element: largest minus smallest leaf B
+    // Per cluster (element ids below the tree's node count; empty rows for its leaves): sum of
+    // B A n over its triangles, per normal bin (+x, -x, +y, -y, +z, -z) and channel.
+    struct ClusterMoments {
+        std::array<std::array<Vec3f, 3>, 6> moment;  // [bin][channel]
+    };
+    std::vector<ClusterMoments> cluster_moments_;
+    // The light (W/m^2 per channel, before visibility) cluster c sends to x with normal n.
+    Vec3f cluster_irradiance(uint32_t c, Vec3f x, Vec3f n) const;
     mutable std::atomic<size_t> rays_{0};
     // Per element, its re-gathered B once known: kRegatherNone, kRegatherBusy (one thread is
     // computing it; the others wait) or kRegatherDone.

@@ -31,6 +31,11 @@
 
 namespace clusterbake {
 
+// The final gather's settings for vertices: `rays` shadow rays a point, split surfaces and far
+// clusters taken as one sender where that changes the point's light little (sender_budget,
+// cluster_share; vertex_gather.cpp says what was measured).
+FinalGatherSettings vertex_gather_settings(int rays);
+
 struct VertexGatherStats {
     size_t vertices = 0;  // vertices given gathered values
     size_t gathers = 0;   // point gathers (a vertex on several planes takes one per plane)
