@@ -77,18 +77,19 @@ protected:
         return first;
     }
 
-    void check_sample(const std::string& name, const std::vector<std::string>& options = {}) {
+    void check_sample(const std::string& name, const std::vector<std::string>& options = {},
+                      const std::string& eps = "0.1") {
         const fs::path scene = sample(name);
         ASSERT_TRUE(fs::is_regular_file(scene));
-        // eps 0.1 keeps the four bakes short; determinism does not depend on it.
+        // A coarse eps keeps the four bakes short; determinism does not depend on it.
         auto with = [&](std::vector<std::string> args) {
             args.insert(args.end(), options.begin(), options.end());
             return args;
         };
         const std::vector<uint8_t> one =
-            bake_twice(scene, "threads 1", with({"--threads", "1", "--eps", "0.1"}));
+            bake_twice(scene, "threads 1", with({"--threads", "1", "--eps", eps}));
         const std::vector<uint8_t> two =
-            bake_twice(scene, "threads 2", with({"--threads", "2", "--eps", "0.1"}));
+            bake_twice(scene, "threads 2", with({"--threads", "2", "--eps", eps}));
         // --threads 1 against --threads 2: refinement evaluates links in parallel batches but
         // decides in order, each link's value depending only on its pair (link_evaluator.h);
         // Gauss-Seidel is single-threaded, the direct light is TBB-parallel with per-element
@@ -110,7 +111,7 @@ TEST_F(CliBakeDeterminism, FurnishedRoomSampleBakesByteIdentically) {
 #ifdef CLUSTERBAKE_SANITIZED
     GTEST_SKIP() << "whole-scene bakes run in the release build only (10x slower here)";
 #endif
-    check_sample("furnished_room");
+    check_sample("furnished_room", {}, "0.3");  // its vertex gathers dominate: 111 s at 0.1
 }
 
 // FLOAT accessor values, flattened (any VEC type); empty for other component types.
@@ -178,6 +179,9 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
         }
         std::vector<std::string> args{"bake", scene.string(), "-o", path(out).string(),
                                       "--eps", coarse ? "0.2" : "0.05", "--quiet"};
+        // The tea set's vertex gathers under the sky took 126 s of its 130 (its fit 44 s in
+        // all): the big scenes check the solve and the export with fitted values.
+        if (coarse) args.insert(args.end(), {"--vertex-values", "fit"});
         const bool cornell = scene.filename().string().find("CornellBox") != std::string::npos;
         if (cornell) {
             args.insert(args.end(), {"--emission", "Light=17,12,4"});

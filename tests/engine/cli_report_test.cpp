@@ -97,6 +97,9 @@ TEST_F(CliReportTest, MissingSceneIsALocatedFailure) {
 }
 
 TEST_F(CliReportTest, CornellBoxSmallRun) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "17 bakes and a reference as a subprocess: 62 s under the sanitizers; the release build runs it";
+#endif
     fs::path scene;
     ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
     const fs::path out = path("report out");
@@ -144,9 +147,9 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
             EXPECT_LT(std::strtod(f[3].c_str(), nullptr), 1.0);
         }
     }
-    EXPECT_EQ(rows, 15u);
-    for (const char* method :
-         {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic", "no_sharp"})
+    EXPECT_EQ(rows, 17u);
+    for (const char* method : {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic",
+                               "no_sharp", "fit_baked"})
         EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 
@@ -154,7 +157,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     const std::vector<std::string> probe_lines = split(read_text(out / "probes.csv"), '\n');
     ASSERT_GE(probe_lines.size(), 41u);
     const std::vector<std::string> columns = split(probe_lines[0], ',');
-    ASSERT_EQ(columns.size(), 10u + 15u);
+    ASSERT_EQ(columns.size(), 10u + 17u);
     EXPECT_EQ(probe_lines[0].substr(0, 61),
               "probe,x,y,z,nx,ny,nz,excluded,reference_h,reference_se,error@");
     EXPECT_EQ(columns[10], "error@0.3");

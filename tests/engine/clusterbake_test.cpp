@@ -106,15 +106,19 @@ TEST(BakeApi, TwoBakesAtOnceGiveTheBytesOfEachAlone) {
     one_thread.threads = 1;
     BakeSettings two_threads = one_thread;
     two_threads.threads = 2;
+    // The furnished room's vertex gathers under a sky would take most of the time: the room's
+    // output is fitted, the Cornell box's gathered.
+    BakeSettings furnished_one = one_thread, furnished_two = two_threads;
+    furnished_one.vertex_values = furnished_two.vertex_values = BakeSettings::VertexValues::kFit;
     Lighting sky;
     sky.sky = Vec3f(0.2f, 0.3f, 0.5f);
     Expected<BakeResult> alone1 = bake(room, **h1, Lighting{}, one_thread);
-    Expected<BakeResult> alone2 = bake(furnished, **h2, sky, two_threads);
+    Expected<BakeResult> alone2 = bake(furnished, **h2, sky, furnished_two);
     ASSERT_TRUE(alone1 && alone2);
     Expected<BakeResult> together1 = Status(StatusCode::kInternal, "not run");
     Expected<BakeResult> together2 = Status(StatusCode::kInternal, "not run");
     std::thread a([&] { together1 = bake(room, **h1, Lighting{}, two_threads); });
-    std::thread b([&] { together2 = bake(furnished, **h2, sky, one_thread); });
+    std::thread b([&] { together2 = bake(furnished, **h2, sky, furnished_one); });
     a.join();
     b.join();
     ASSERT_TRUE(together1 && together2);
@@ -355,6 +359,9 @@ TEST(BakeApi, RelightStartsFromTheLinksOfAnEarlierBake) {
     BakeSettings settings;
     settings.eps = 0.3;
     settings.probes = probes_over(scene.scene, 200);
+    // What is re-used is the solve's; the output's vertex gathers would take most of the time
+    // of these four bakes (and are tested in vertex_gather_test.cpp).
+    settings.vertex_values = BakeSettings::VertexValues::kFit;
     Relight first;
     Expected<BakeResult> cold = bake(scene, **hierarchy, Lighting{}, settings, nullptr, &first);
     ASSERT_TRUE(cold) << cold.status().to_string();

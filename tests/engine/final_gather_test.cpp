@@ -238,6 +238,9 @@ TEST(FinalGather, ReGathersEachNearSenderOnce) {
 }
 
 TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "an accuracy comparison (12 s under the sanitizers); the other gathers run here";
+#endif
     // FinalGatherSettings::far_radii: a far split surface whose leaves' B agree within 10% is
     // one sender. On the generated Cornell box, at points spread over its floor, back wall and
     // ceiling, the values must stay within 0.2% of the leaf-by-leaf gather (measured 4.8e-4),
@@ -277,6 +280,9 @@ TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {
 }
 
 TEST(FinalGather, SendersWithinTheBudgetGatheredAsOneChangeLittle) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "an accuracy comparison of 600 gathers; the sanitizers check the same code in VertexGather";
+#endif
     // FinalGatherSettings::sender_budget and cluster_share, as the bake's vertex gathers use
     // them, on the generated furnished room: at the centroids of 300 of its triangles, each
     // point's expected H its leaf's, the values must stay within 1% RMS (3% at worst) of the

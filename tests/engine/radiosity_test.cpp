@@ -292,6 +292,9 @@ TEST(Radiosity, ShadowRaysBlockTheLight) {
 }
 
 TEST(Radiosity, StaysPhysicalOnAFurnishedBuilding) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "45 s under the sanitizers; the smaller solves here run the same code, this one in release";
+#endif
     // Every B satisfies B <= E_max / (1 - rho_max) (each bounce keeps at most rho of the light),
     // and so does every H. Near cluster links kept at the first refinement, before their
     // senders were lit, once made this scene (and only it among the sizes tried) diverge to
@@ -408,6 +411,9 @@ TEST(RadiosityMethods, IsotropicClustersSendAndReceiveTheMeanCosine) {
 }
 
 TEST(RadiosityMethods, JacobiAndGaussSeidelReachTheSameAnswer) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "four solves to 1e-6 (36 s under the sanitizers); the release build compares them";
+#endif
     // A lamp in a closed grey box (rho 0.9), solved to a stopping tolerance of 1e-6 with each
     // iteration, with and without the ambient term: all four end at the same B (tolerance
     // 0.2%). Without the ambient term Jacobi, reading only the previous sweep, needs more sweeps

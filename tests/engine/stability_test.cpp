@@ -235,6 +235,9 @@ TEST(Stability, ASingleTriangle) {
 }
 
 TEST(Stability, ClosedSphereFurnace) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "37 s under the sanitizers; the closed box furnaces run here, this one in the release build";
+#endif
     // Every facet of a closed sphere (512 facets) emits E = pi with reflectance rho: B =
     // E / (1 - rho) everywhere, within 1% (the furnace bound), in at most 100 sweeps,
     // for rho up to 0.9999 (an amplification of 1e4). Unlike the box, every pair of facets sees
