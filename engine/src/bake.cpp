@@ -159,6 +159,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                            hierarchy.info.warnings.end());
     report.hierarchy_cache = hierarchy.info.cache;
     report.double_sided_twins = hierarchy.info.twins;
+    report.enclosed_back_sides = hierarchy.info.enclosed_back_sides;
     std::vector<StageReport>& stages = report.stages;
     stages.push_back({"import", true, imported.seconds, "always: the scene to bake"});
     stages.insert(stages.end(), hierarchy.info.stages.begin(), hierarchy.info.stages.end());

@@ -35,6 +35,7 @@ std::string report_json(const BakeReport& r, int indent) {
     out["mesh"] = s.mesh == BakeSettings::Mesh::kRefined ? "refined" : "original";
     out["sharp"] = s.sharp;
     out["double_sided_twins"] = r.double_sided_twins;
+    out["enclosed_back_sides"] = r.enclosed_back_sides;
     out["punctual_lights"] = r.punctual_lights;
     out["sky"] = r.sky;
     out["hierarchy_cache"] = r.hierarchy_cache;

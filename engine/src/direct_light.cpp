@@ -14,14 +14,6 @@ constexpr double kPi = 3.14159265358979323846;
 // with the same leaves enclosed.
 constexpr int kEscapeGroups = 4;
 
-// An orthonormal basis around unit n (Duff et al. 2017, branchless).
-void basis(Vec3f n, Vec3f& t, Vec3f& b) {
-    const float sign = std::copysign(1.0f, n.z);
-    const float a = -1.0f / (sign + n.z);
-    const float c = n.x * n.y * a;
-    t = Vec3f{1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x};
-    b = Vec3f{c, sign + n.y * n.y * a, -n.y};
-}
 
 }  // namespace
 
@@ -114,7 +106,7 @@ DirectLightSample DirectLight::evaluate(const std::array<Vec3f, 3>& corners, Vec
         const int count = side * side;
         Pcg32 rng(seed, 0x5eedu);
         Vec3f tangent, bitangent;
-        basis(n, tangent, bitangent);
+        orthonormal_basis(n, tangent, bitangent);
         segments.clear();
         std::vector<Vec3f> directions;
         directions.reserve(count);

@@ -7,6 +7,8 @@
 #include "clusterbake/cluster_build.h"
 #include "clusterbake/cluster_cache.h"
 #include "clusterbake/clusterbake.h"
+#include "clusterbake/embree_device.h"
+#include "clusterbake/enclosed_sides.h"
 #include "clusterbake/hash.h"
 #include "prepared_hierarchy.h"
 
@@ -35,15 +37,24 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
         HierarchyInfo& info = out->info;
 
         auto start = std::chrono::steady_clock::now();
-        out->two_sided = make_two_sided_scene(scene.scene);
+        EmbreeDeviceOptions device_options;
+        device_options.threads = settings.threads;
+        Expected<EmbreeDevice> device = EmbreeDevice::create(device_options);
+        if (!device) return device.status();
+        Expected<std::vector<uint8_t>> enclosed = enclosed_back_sides(scene.scene, *device);
+        if (!enclosed) return enclosed.status();
+        out->two_sided = make_two_sided_scene(scene.scene, &*enclosed);
         const Scene& solver = out->two_sided.scene;
         info.twins = out->two_sided.twins();
+        info.enclosed_back_sides = out->two_sided.enclosed_left_out;
         info.solver_triangles = solver.triangle_count();
-        if (info.twins > 0)
-            info.stages.push_back({"two_sided", true, seconds_since(start),
-                                   std::to_string(info.twins) +
-                                       " triangle(s) of doubleSided materials: one twin each, "
-                                       "facing the other way"});
+        if (info.twins + info.enclosed_back_sides > 0)
+            info.stages.push_back(
+                {"two_sided", true, seconds_since(start),
+                 std::to_string(info.twins) +
+                     " triangle(s) of doubleSided materials: one twin each, facing the other way; " +
+                     std::to_string(info.enclosed_back_sides) +
+                     " back side(s) facing into a closed solid left out (enclosed_sides.h)"});
         else
             info.stages.push_back({"two_sided", false, 0.0, "no doubleSided material"});
 

@@ -208,4 +208,12 @@ double Pcg32::next_double() {
     return (double(hi) * 67108864.0 + double(lo)) * (1.0 / 9007199254740992.0);
 }
 
+void orthonormal_basis(Vec3f n, Vec3f& t, Vec3f& b) {
+    const float sign = std::copysign(1.0f, n.z);
+    const float a = -1.0f / (sign + n.z);
+    const float c = n.x * n.y * a;
+    t = Vec3f{1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x};
+    b = Vec3f{c, sign + n.y * n.y * a, -n.y};
+}
+
 }  // namespace clusterbake

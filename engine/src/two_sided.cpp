@@ -2,7 +2,7 @@
 
 namespace clusterbake {
 
-TwoSidedScene make_two_sided_scene(const Scene& input) {
+TwoSidedScene make_two_sided_scene(const Scene& input, const std::vector<uint8_t>* enclosed) {
     TwoSidedScene out;
     out.scene = input;
     const size_t n = input.triangle_count();
@@ -12,6 +12,10 @@ TwoSidedScene make_two_sided_scene(const Scene& input) {
     Scene& s = out.scene;
     for (uint32_t t = 0; t < n; ++t) {
         if (!input.materials[input.material[t]].double_sided) continue;
+        if (enclosed && (*enclosed)[t]) {
+            ++out.enclosed_left_out;
+            continue;
+        }
         const auto& v = input.source_vertices[t];
         // Swapping two corners turns the front around; the area and corners are the same.
         s.p0.push_back(input.p0[t]);

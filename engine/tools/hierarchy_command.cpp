@@ -132,6 +132,7 @@ int run_hierarchy(Args& args) {
     out["triangles"] = imported->scene.triangle_count();
     out["solver_triangles"] = scene.triangle_count();
     out["double_sided_twins"] = prepared.twins;
+    out["enclosed_back_sides"] = prepared.enclosed_back_sides;
     out["dropped_triangles"] = imported->dropped_triangles;
     out["objects"] = coherence.objects;
     out["nodes"] = tree.node_count();

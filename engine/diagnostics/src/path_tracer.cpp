@@ -2,6 +2,7 @@
 // from the solver on purpose: its own random numbers, light sampling, ray queries and offsets,
 // so that an error shared by both would have to be made twice.
 #include "clusterbake/path_tracer.h"
+#include "clusterbake/sampling.h"
 
 #include <embree3/rtcore.h>
 #include <tbb/blocked_range.h>
@@ -73,14 +74,6 @@ private:
 
 // ---- small geometry -------------------------------------------------------------------------
 
-// A branchless orthonormal basis around unit n (Duff et al. 2017).
-void basis(Vec3f n, Vec3f& t, Vec3f& b) {
-    const float sign = std::copysign(1.0f, n.z);
-    const float a = -1.0f / (sign + n.z);
-    const float c = n.x * n.y * a;
-    t = Vec3f(1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x);
-    b = Vec3f(c, sign + n.y * n.y * a, -n.y);
-}
 
 float luminance(Vec3f c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
 float mean(Vec3f c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
@@ -458,7 +451,7 @@ public:
             if (bounce >= settings_.max_bounces) break;
             // Cosine-weighted continuation: f cos / pdf = f pi.
             Vec3f t, b;
-            basis(v.normal, t, b);
+            orthonormal_basis(v.normal, t, b);
             const float u1 = rng.uniform(), u2 = rng.uniform();
             const float r = std::sqrt(u1), phi = 2.0f * kPi * u2;
             const float cos_theta = std::sqrt(std::max(0.0f, 1.0f - u1));

@@ -146,6 +146,7 @@ struct HierarchyInfo {
     std::string location;                // the store's name for it, when there is a store
     size_t solver_triangles = 0;         // input triangles + double-sided twins
     size_t twins = 0;
+    size_t enclosed_back_sides = 0;      // double-sided triangles whose back (enclosed) got no twin
     double load_seconds = 0.0, build_seconds = 0.0;
     std::vector<StageReport> stages;     // two_sided, load, build
     std::vector<std::string> warnings;   // e.g. a damaged cache file that was rebuilt
@@ -299,6 +300,7 @@ struct BakeReport {
     double error_estimate = 0.0, error_estimate_max = 0.0;
     bool cut_short = false;
     size_t double_sided_twins = 0, punctual_lights = 0;
+    size_t enclosed_back_sides = 0;  // double-sided triangles whose enclosed back got no twin
     std::string sky = "none";              // "none", "constant" or "map"
     std::string hierarchy_cache = "off";   // "hit", "miss", "off"
     size_t clamped_vertex_channels = 0;    // fitted values below 0, clamped

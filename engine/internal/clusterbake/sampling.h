@@ -75,6 +75,9 @@ TriangleSample uniform_triangle_sample(double u1, double u2);
 // Its inverse: the (u1, u2) in [0,1]^2 that uniform_triangle_sample maps to the point w.
 std::array<double, 2> uniform_triangle_coordinates(const TriangleSample& w);
 
+// A branchless orthonormal basis (t, b) around unit n (Duff et al. 2017): t, b, n right-handed.
+void orthonormal_basis(Vec3f n, Vec3f& t, Vec3f& b);
+
 // SplitMix64's output function (Steele, Lea, Flood 2014): a bijective 64-bit mixer that sends
 // nearby inputs to unrelated outputs.
 uint64_t mix_bits(uint64_t value);

@@ -4,6 +4,9 @@
 // other. Shadow rays are unaffected: a twin coincides with its triangle, and segment ends ignore
 // coincident geometry (visibility.h).
 //
+// A back side that faces into a closed solid (enclosed_sides.h) gets no twin when make_two_sided_
+// scene is given them: no light reaches it and nothing outside sees it.
+//
 // The output is per input triangle, so each one takes one of its two sides: the one that
 // receives more light (the larger area-averaged irradiance, summed over the channels). For a
 // room seen from inside that is the inside; for a thin leaf lit from above, the top. A vertex
@@ -24,10 +27,13 @@ struct TwoSidedScene {
     Scene scene;
     std::vector<uint32_t> source_triangle;  // per triangle of `scene`: the input triangle
     std::vector<uint32_t> twin;             // per input triangle: its twin, or UINT32_MAX
+    size_t enclosed_left_out = 0;           // double-sided triangles given no twin (enclosed)
     size_t twins() const { return scene.triangle_count() - twin.size(); }
 };
 
-TwoSidedScene make_two_sided_scene(const Scene& input);
+// `enclosed`, when given (one entry per input triangle), marks the back sides to leave out.
+TwoSidedScene make_two_sided_scene(const Scene& input,
+                                   const std::vector<uint8_t>* enclosed = nullptr);
 
 // Per input triangle, the triangle of the two-sided scene whose side is output: the triangle
 // itself, or its twin where the twin receives more (irradiance per triangle of `two_sided`).
