@@ -1,6 +1,7 @@
 #include "gltf_validate.h"
 
 #include <bit>
+#include <cfloat>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -446,6 +447,27 @@ private:
                             str(mat.emissiveFactor.size()) + " values, expected 3");
             if (!all_finite(mat.emissiveFactor))
                 return fail(loc + ".emissiveFactor", "not finite");
+            // The spec's ranges (glTF 2.0 5.19, 5.22): beyond them a value is still used, a
+            // reflectance clamped into [0, 1] (above 1 a surface would create light), a
+            // negative emission as 0; one that no float holds is refused.
+            for (size_t c = 0; c < 3; ++c) {
+                const std::string at = "[" + str(c) + "]";
+                const double b = pbr.baseColorFactor[c], e = mat.emissiveFactor[c];
+                if (std::fabs(b) > FLT_MAX)
+                    return fail(loc + ".pbrMetallicRoughness.baseColorFactor" + at,
+                                str(b) + " does not fit a float");
+                if (std::fabs(e) > FLT_MAX)
+                    return fail(loc + ".emissiveFactor" + at, str(e) + " does not fit a float");
+                if (b < 0.0 || b > 1.0)
+                    warn(loc + ".pbrMetallicRoughness.baseColorFactor" + at,
+                         str(b) + " is outside [0, 1]; the reflectance is clamped into it");
+                if (e < 0.0)
+                    warn(loc + ".emissiveFactor" + at, str(e) + " is below 0; taken as 0");
+                else if (e > 1.0)
+                    warn(loc + ".emissiveFactor" + at,
+                         str(e) + " is above 1 (KHR_materials_emissive_strength is the way to "
+                                  "brighter emission); used as given");
+            }
             Status s = texture_ref(loc + ".pbrMetallicRoughness.baseColorTexture",
                                    pbr.baseColorTexture.index);
             if (s) s = texture_ref(loc + ".pbrMetallicRoughness.metallicRoughnessTexture",
@@ -463,6 +485,10 @@ private:
                 const double strength = v.GetNumberAsDouble();
                 if (!std::isfinite(strength) || strength < 0)
                     return fail(sloc, str(strength) + " is not a finite value >= 0");
+                for (double e : mat.emissiveFactor)
+                    if (std::fabs(e) * strength > FLT_MAX)
+                        return fail(sloc, str(strength) + " times emissiveFactor " + str(e) +
+                                              " does not fit a float");
             }
         }
         for (size_t i = 0; i < m_.textures.size(); ++i) {

@@ -227,5 +227,55 @@ TEST(GltfValidate, ElementSizes) {
     EXPECT_EQ(gltf::element_size(5124, TINYGLTF_TYPE_SCALAR), 0u);
 }
 
+// Validates and returns the warnings (the status must be ok).
+std::vector<std::string> warnings_of(const GltfBuilder& b) {
+    tinygltf::TinyGLTF loader;
+    tinygltf::Model model;
+    std::string err, warn;
+    const std::string text = b.gltf_text();
+    EXPECT_TRUE(loader.LoadASCIIFromString(&model, &err, &warn, text.c_str(),
+                                           unsigned(text.size()), ""))
+        << err;
+    std::vector<std::string> warnings;
+    const Status s = gltf::validate_model(model, gltf::ValidateOptions{}, &warnings);
+    EXPECT_TRUE(s.is_ok()) << s.to_string();
+    return warnings;
+}
+
+TEST(GltfValidate, ColourFactorsNoFloatHoldsAreRefused) {
+    GltfBuilder b = one_triangle();
+    b.doc["materials"] = {{{"emissiveFactor", {1e39, 0, 0}}}};
+    expect_invalid(validate(b), "materials[0].emissiveFactor[0]: 1e+39 does not fit a float");
+    b.doc["materials"] = {{{"pbrMetallicRoughness", {{"baseColorFactor", {0.5, -1e40, 0.5, 1}}}}}};
+    expect_invalid(validate(b), "materials[0].pbrMetallicRoughness.baseColorFactor[1]: -1e+40 "
+                                "does not fit a float");
+    // Each fits, their product does not.
+    b.doc["materials"] = {{{"emissiveFactor", {1, 0, 1e30}},
+                           {"extensions",
+                            {{"KHR_materials_emissive_strength", {{"emissiveStrength", 1e10}}}}}}};
+    expect_invalid(validate(b), "materials[0].extensions.KHR_materials_emissive_strength."
+                                "emissiveStrength: 1e+10 times emissiveFactor 1e+30 does not "
+                                "fit a float");
+}
+
+TEST(GltfValidate, ColourFactorsOutsideTheSpecsRangeAreWarnedAbout) {
+    GltfBuilder b = one_triangle();
+    b.doc["materials"] = {{{"pbrMetallicRoughness", {{"baseColorFactor", {2, 0.5, -0.25, 1}}}},
+                           {"emissiveFactor", {0, 3, -1}}}};
+    const std::vector<std::string> w = warnings_of(b);
+    const std::vector<std::string> expected = {
+        "materials[0].pbrMetallicRoughness.baseColorFactor[0]: 2 is outside [0, 1]; the "
+        "reflectance is clamped into it",
+        "materials[0].emissiveFactor[1]: 3 is above 1 (KHR_materials_emissive_strength is the "
+        "way to brighter emission); used as given",
+        "materials[0].pbrMetallicRoughness.baseColorFactor[2]: -0.25 is outside [0, 1]; the "
+        "reflectance is clamped into it",
+        "materials[0].emissiveFactor[2]: -1 is below 0; taken as 0"};
+    EXPECT_EQ(w, expected);
+    b.doc["materials"] = {{{"pbrMetallicRoughness", {{"baseColorFactor", {1, 0.5, 0, 1}}}},
+                           {"emissiveFactor", {1, 0, 0.5}}}};
+    EXPECT_TRUE(warnings_of(b).empty());
+}
+
 }  // namespace
 }  // namespace clusterbake
