@@ -111,7 +111,9 @@ TEST_F(CliBakeDeterminism, FurnishedRoomSampleBakesByteIdentically) {
 #ifdef CLUSTERBAKE_SANITIZED
     GTEST_SKIP() << "whole-scene bakes run in the release build only (10x slower here)";
 #endif
-    check_sample("furnished_room", {}, "0.3");  // its vertex gathers dominate: 111 s at 0.1
+    // Its vertex gathers took 94 s of the four bakes at eps 0.3 (111 s at 0.1): the solve's
+    // determinism here, the gathers' in the Cornell box's.
+    check_sample("furnished_room", {"--vertex-values", "fit"}, "0.3");
 }
 
 // FLOAT accessor values, flattened (any VEC type); empty for other component types.
