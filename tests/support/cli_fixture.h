@@ -6,6 +6,7 @@
 // benchmarks, which have no gtest.
 #pragma once
 
+#include <algorithm>
 #include <gtest/gtest.h>
 #include <stdlib.h>
 
@@ -86,6 +87,14 @@ protected:
     ProcessResult run(const std::vector<std::string>& args) const {
         std::vector<std::string> argv{cli_.string()};
         argv.insert(argv.end(), args.begin(), args.end());
+#ifdef CLUSTERBAKE_SANITIZED
+        // The sanitizers run a bake's vertex gathers some 20 times slower (60 s for the shared
+        // Cornell box at eps 0.05): CLI bakes fit their vertex values there, and the gathers'
+        // own tests (vertex_gather_test.cpp, clusterbake_test.cpp) check that code instead.
+        if (!args.empty() && args[0] == "bake" &&
+            std::find(args.begin(), args.end(), "--vertex-values") == args.end())
+            argv.insert(argv.end(), {"--vertex-values", "fit"});
+#endif
         ProcessResult r = run_process(argv, timeout_);
         EXPECT_FALSE(r.timed_out) << "clusterbake hung:\n" << describe(r);
         return r;
