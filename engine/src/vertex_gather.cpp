@@ -68,6 +68,11 @@ FinalGatherSettings vertex_gather_settings(int rays) {
     // ../shared 5.8% and 6.2%.
     s.sender_budget = 0.003;
     s.cluster_share = 0.02;
+    // Half the probes' rays for the second gathers and the sky: zfight (sky) at eps 0.1 kept its
+    // GLB error (0.98%) in 80% of the time, the Cornell box at eps 0.03 5.9% (6.2% with 512
+    // near rays: within the noise); a quarter (128, 64) raised zfight's to 1.24%.
+    s.near_rays = 256;
+    s.sky_samples = 128;
     return s;
 }
 

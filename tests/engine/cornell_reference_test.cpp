@@ -102,7 +102,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
 
     // What the GLB carries at the same probes: the refined output mesh, its vertices gathered
     // as the bake does (vertex_gather.h), read off by interpolation. The fitted vertex values of
-    // the same solve measured 4.7% (docs/report/cornell); gathered 4.17%. The real-scene
+    // the same solve measured 4.7% (docs/report/cornell); gathered 4.2%. The real-scene
     // issue's goal is 3%: not met yet, the largest errors are where a coarse output triangle
     // spans a contact shadow (the floor beside the blocks), between vertices that are right.
     const std::vector<uint32_t> roots = root_elements(solution.elements, sides);
