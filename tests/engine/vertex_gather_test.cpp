@@ -13,50 +13,12 @@
 #include "clusterbake/form_factor.h"
 #include "clusterbake/refined_mesh.h"
 #include "solved_scene.h"
+#include "test_scenes.h"
 
 namespace clusterbake {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-// A grid of cells x cells quads from `origin` along u and v (front u x v) as one object with
-// shared, indexed vertices, as an imported mesh has them.
-void add_indexed_grid(Scene& s, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t material) {
-    SceneObject o;
-    o.node = int(s.objects.size());
-    o.first_triangle = uint32_t(s.triangle_count());
-    const uint32_t n = uint32_t(cells) + 1;
-    auto at = [&](uint32_t i, uint32_t j) {
-        return origin + u * (float(i) / float(cells)) + v * (float(j) / float(cells));
-    };
-    for (uint32_t i = 0; i < uint32_t(cells); ++i)
-        for (uint32_t j = 0; j < uint32_t(cells); ++j) {
-            const uint32_t a = i * n + j, b = (i + 1) * n + j, c = (i + 1) * n + j + 1,
-                           d = i * n + j + 1;
-            s.add_triangle(at(i, j), at(i + 1, j), at(i + 1, j + 1), material,
-                           uint32_t(s.objects.size()), {a, b, c});
-            s.add_triangle(at(i, j), at(i + 1, j + 1), at(i, j + 1), material,
-                           uint32_t(s.objects.size()), {a, c, d});
-        }
-    o.triangle_count = uint32_t(s.triangle_count()) - o.first_triangle;
-    s.objects.push_back(o);
-}
-
-// testing::floor_under_emitter with indexed objects: a black 4 x 4 m floor (y = 0, up), a
-// unit-square emitter (Le = 1) facing down at height 1 and optionally a black 2 x 2 m blocker
-// at height 0.5.
-Scene floor_under_emitter(int cells, bool blocker) {
-    Scene scene;
-    Material black, light;
-    black.reflectance = Vec3f(0.0f);
-    light.reflectance = Vec3f(0.0f);
-    light.emission = Vec3f(1.0f);
-    scene.materials = {black, light};
-    add_indexed_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, cells, 0);
-    add_indexed_grid(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, 2, 1);
-    if (blocker) add_indexed_grid(scene, {-1, 0.5f, -1}, {0, 0, 2}, {2, 0, 0}, 2, 0);
-    return scene;
-}
 
 std::unique_ptr<testing::SolvedScene> solve(Scene scene, double eps) {
     RadiositySettings settings;
@@ -93,7 +55,7 @@ TEST(VertexGather, FloorVerticesMatchTheClosedFormWhereTheFitDoesNot) {
     // A coarse solve (eps 0.3): the leaves' averages are far from the point values, so the
     // fit's vertices are off by more than 5% somewhere; gathered, every floor vertex carries
     // E F(x) to float rounding (nothing blocks, the form factors are exact).
-    const std::unique_ptr<testing::SolvedScene> s = solve(floor_under_emitter(8, false), 0.3);
+    const std::unique_ptr<testing::SolvedScene> s = solve(testing::floor_under_emitter(8, false), 0.3);
     ASSERT_TRUE(s);
     const std::vector<uint32_t> roots = all_roots(*s->solution, s->scene.triangle_count());
     Expected<RefinedMesh> fitted = build_refined_mesh(s->scene, *s->solution, roots);
@@ -117,7 +79,7 @@ TEST(VertexGather, FloorVerticesMatchTheClosedFormWhereTheFitDoesNot) {
 }
 
 TEST(VertexGather, TheSameValuesOnAnyThreadCount) {
-    const std::unique_ptr<testing::SolvedScene> s = solve(floor_under_emitter(8, true), 0.1);
+    const std::unique_ptr<testing::SolvedScene> s = solve(testing::floor_under_emitter(8, true), 0.1);
     ASSERT_TRUE(s);
     const std::vector<uint32_t> roots = all_roots(*s->solution, s->scene.triangle_count());
     RefinedMesh one, two;
@@ -131,7 +93,7 @@ TEST(VertexGather, TheSameValuesOnAnyThreadCount) {
 }
 
 TEST(VertexGather, ACancelStopsIt) {
-    const std::unique_ptr<testing::SolvedScene> s = solve(floor_under_emitter(8, false), 0.3);
+    const std::unique_ptr<testing::SolvedScene> s = solve(testing::floor_under_emitter(8, false), 0.3);
     ASSERT_TRUE(s);
     const std::vector<uint32_t> roots = all_roots(*s->solution, s->scene.triangle_count());
     Expected<RefinedMesh> mesh = build_refined_mesh(s->scene, *s->solution, roots);

@@ -25,6 +25,27 @@ void add_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t 
         }
 }
 
+void add_indexed_grid(Scene& s, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t material) {
+    SceneObject o;
+    o.node = int(s.objects.size());
+    o.first_triangle = uint32_t(s.triangle_count());
+    const uint32_t n = uint32_t(cells) + 1;
+    auto at = [&](uint32_t i, uint32_t j) {
+        return origin + u * (float(i) / float(cells)) + v * (float(j) / float(cells));
+    };
+    for (uint32_t i = 0; i < uint32_t(cells); ++i)
+        for (uint32_t j = 0; j < uint32_t(cells); ++j) {
+            const uint32_t a = i * n + j, b = (i + 1) * n + j, c = (i + 1) * n + j + 1,
+                           d = i * n + j + 1;
+            s.add_triangle(at(i, j), at(i + 1, j), at(i + 1, j + 1), material,
+                           uint32_t(s.objects.size()), {a, b, c});
+            s.add_triangle(at(i, j), at(i + 1, j + 1), at(i, j + 1), material,
+                           uint32_t(s.objects.size()), {a, c, d});
+        }
+    o.triangle_count = uint32_t(s.triangle_count()) - o.first_triangle;
+    s.objects.push_back(o);
+}
+
 Scene floor_under_emitter(int cells, bool blocker) {
     Scene scene;
     Material black, light;
@@ -32,10 +53,9 @@ Scene floor_under_emitter(int cells, bool blocker) {
     light.reflectance = Vec3f(0.0f);
     light.emission = Vec3f(1.0f);
     scene.materials = {black, light};
-    scene.objects.resize(3);
-    add_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, cells, 0, 0);     // floor, faces +y
-    add_grid(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, 2, 1, 1);   // emitter, faces -y
-    if (blocker) add_grid(scene, {-1, 0.5f, -1}, {0, 0, 2}, {2, 0, 0}, 2, 0, 2);  // faces +y
+    add_indexed_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, cells, 0);    // floor, faces +y
+    add_indexed_grid(scene, {-0.5f, 1, -0.5f}, {1, 0, 0}, {0, 0, 1}, 2, 1);  // emitter, faces -y
+    if (blocker) add_indexed_grid(scene, {-1, 0.5f, -1}, {0, 0, 2}, {2, 0, 0}, 2, 0);  // faces +y
     return scene;
 }
 

@@ -23,9 +23,14 @@ std::vector<TriangleCorners> sorted_triangle_corners(const Scene& scene);
 void add_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t material = 0,
               uint32_t object = 0);
 
-// A black 4 x 4 m floor of cells x cells quads (y = 0, facing up), a unit-square emitter (Le = 1,
-// black) facing down at height 1 over its middle and, optionally, a black 2 x 2 m blocker at
-// height 0.5 (facing up), which hides the emitter from every floor point with |x|, |z| <= 1.5.
+// The same as one object of its own (appended to scene.objects, its triangle range set) with
+// shared, indexed vertices (Scene::source_vertices), as an imported mesh has them.
+void add_indexed_grid(Scene& scene, Vec3f origin, Vec3f u, Vec3f v, int cells, uint32_t material);
+
+// Three such objects: a black 4 x 4 m floor of cells x cells quads (y = 0, facing up), a
+// unit-square emitter (Le = 1, black) facing down at height 1 over its middle and, optionally,
+// a black 2 x 2 m blocker at height 0.5 (facing up), which hides the emitter from every floor
+// point with |x|, |z| <= 1.5.
 Scene floor_under_emitter(int cells, bool blocker);
 
 // Appends an axis-aligned box (outward normals) as one object.
