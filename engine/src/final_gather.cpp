@@ -219,7 +219,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
             f = form_factor();
             as_one = f * double(spread_absolute_[e]) <= sender_budget;
         }
-        if (!surface && !cluster_moments_.empty() && sender_budget > 0.0 &&
+        if (!surface && !cluster_moments_.empty() && expected > 0.0f &&
             at_least_radii_away(e, x, settings_.far_radii) && in_front(geometry_[e].bounds, x, n)) {
             const Vec3f h = cluster_irradiance(e, x, n);
             const double w = double(h.x) + h.y + h.z;
@@ -282,15 +282,23 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         if (count <= 0) continue;
         weight[i] = m >= 1.0 ? 1.0f : float(1.0 / m);
         if (elements.is_cluster(s.element)) {
-            // A cluster gathered as one: each ray to a point on one of its triangles, the
-            // triangles stratified along the cluster's order (spatially coherent).
+            // A cluster gathered as one: each ray to a point on one of its triangles that face
+            // x (a ray to one facing away has no kernel), the triangles stratified along the
+            // cluster's order (spatially coherent), a few tries each.
             const ClusterNode& node = elements.tree().nodes[s.element];
             for (int k = 0; k < count; ++k) {
-                const uint32_t p = node.first_triangle +
-                                   std::min(node.triangle_count - 1,
-                                            uint32_t((k + rng.next_double()) / count *
-                                                     node.triangle_count));
-                const uint32_t st = elements.tree().triangle_order[p];
+                uint32_t st = kNoTriangle;
+                for (int attempt = 0; attempt < 8 && st == kNoTriangle; ++attempt) {
+                    const double u = attempt == 0 ? (k + rng.next_double()) / count
+                                                  : rng.next_double();
+                    const uint32_t p =
+                        node.first_triangle +
+                        std::min(node.triangle_count - 1, uint32_t(u * node.triangle_count));
+                    const uint32_t candidate = elements.tree().triangle_order[p];
+                    if (dot(scene_.normal[candidate], x - scene_.p0[candidate]) > 0.0f)
+                        st = candidate;
+                }
+                if (st == kNoTriangle) st = elements.tree().triangle_order[node.first_triangle];
                 const TriangleSample q = uniform_triangle_sample(rng.next_double(), rng.next_double());
                 const Vec3f y = scene_.p0[st] * q.w0 + scene_.p1[st] * q.w1 + scene_.p2[st] * q.w2;
                 const Vec3f d = y - x;
@@ -337,7 +345,8 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
             all += rays[k].kernel;
             if (visible[k]) seen += rays[k].kernel;
         }
-        // Kernel 0 at every point (grazing): fall back to the plain fraction.
+        // Kernel 0 at every point (grazing): nothing of the sender is seen. (The plain fraction
+        // instead raised zfight's GLB error from 0.98% to 2.3%: its coincident copies.)
         const double fraction = all > 0.0 ? seen / all : 0.0;
         out += shares[i].irradiance * float(fraction * weight[i]);
     }

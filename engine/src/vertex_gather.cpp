@@ -16,6 +16,10 @@ constexpr float kPi = 3.14159265f;
 // How far a vertex copy at a jump of light moves toward its own triangles' centroid before it
 // gathers: enough to be on its side of the jump, little enough to stay near the vertex.
 constexpr float kSplitInset = 0.25f;
+// Every other vertex moves this little toward them: a vertex on a room's edge lies in the plane
+// of the wall beside it, where every shadow ray toward the wall skims along it and weighs
+// nothing (form_factor's kernel is 0 there), so the wall would count as unseen.
+constexpr float kInset = 0.01f;
 // Adjacent triangles whose solver normals agree this closely gather as one plane.
 constexpr float kSamePlane = 0.9999f;
 
@@ -128,7 +132,8 @@ bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution
                 for (size_t g = 0; g < planes.size(); ++g) {
                     const Plane& p = planes[g];
                     Vec3f x = r.vertices[v].position;
-                    if (shared[v]) x = x + (p.centroid_sum * (1.0f / float(p.count)) - x) * kSplitInset;
+                    x = x + (p.centroid_sum * (1.0f / float(p.count)) - x) *
+                                (shared[v] ? kSplitInset : kInset);
                     const uint64_t index = (uint64_t(o) << 40) ^ (uint64_t(v) << 4) ^ g;
                     const float expected = p.area > 0.0f ? p.expected / p.area : 0.0f;
                     const Vec3f hg = gather.irradiance(x, p.triangle, index, expected);

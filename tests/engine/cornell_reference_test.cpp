@@ -102,7 +102,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
 
     // What the GLB carries at the same probes: the refined output mesh, its vertices gathered
     // as the bake does (vertex_gather.h), read off by interpolation. The fitted vertex values of
-    // the same solve measured 4.7% (docs/report/cornell); gathered 4.2%. The real-scene
+    // the same solve measured 4.7% (docs/report/cornell); gathered 3.6%. The real-scene
     // issue's goal is 3%: not met yet, the largest errors are where a coarse output triangle
     // spans a contact shadow (the floor beside the blocks), between vertices that are right.
     const std::vector<uint32_t> roots = root_elements(solution.elements, sides);
@@ -117,7 +117,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     const ProbeErrorStats b = probe_errors(baked.irradiance, *reference);
     std::printf("  the output mesh at the same probes: relative RMS %.5f, largest %.3f\n",
                 b.net_rms, b.max);
-    EXPECT_LE(b.net_rms, 0.045);
+    EXPECT_LE(b.net_rms, 0.04);
 }
 
 TEST(CornellReference, RegatheringNearSendersMendsTheRoomsEdges) {

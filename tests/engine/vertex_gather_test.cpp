@@ -54,7 +54,8 @@ double closed_form(Vec3f x) {
 TEST(VertexGather, FloorVerticesMatchTheClosedFormWhereTheFitDoesNot) {
     // A coarse solve (eps 0.3): the leaves' averages are far from the point values, so the
     // fit's vertices are off by more than 5% somewhere; gathered, every floor vertex carries
-    // E F(x) to float rounding (nothing blocks, the form factors are exact).
+    // E F(x) (nothing blocks, the form factors are exact) at a point 1% of the way into its
+    // triangles (vertex_gather.h): within 0.5% of the value at the vertex itself.
     const std::unique_ptr<testing::SolvedScene> s = solve(testing::floor_under_emitter(8, false), 0.3);
     ASSERT_TRUE(s);
     const std::vector<uint32_t> roots = all_roots(*s->solution, s->scene.triangle_count());
@@ -73,7 +74,7 @@ TEST(VertexGather, FloorVerticesMatchTheClosedFormWhereTheFitDoesNot) {
     }
     std::printf("  %zu floor vertices, %zu gathers: worst relative error gathered %.2e, "
                 "fitted %.3f\n", floor.vertices.size(), stats.gathers, worst_gather, worst_fit);
-    EXPECT_LT(worst_gather, 2e-4);  // float rounding of E F: measured 9.8e-5
+    EXPECT_LT(worst_gather, 5e-3);  // measured 4.5e-3; at the vertex itself it was 9.8e-5
     EXPECT_GT(worst_fit, 0.05);
     EXPECT_GE(stats.vertices, floor.vertices.size());
 }
