@@ -209,6 +209,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         }
     }
     start = Clock::now();
+    const auto solve_start = start;
     Expected<RadiositySolution> solution =
         solve_radiosity(solver, hierarchy.tree, solve_settings, engine);
     if (!solution) return solution.status();
@@ -268,7 +269,17 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         if (!refined) return refined.status();
         if (cancelled()) return kCancelledStatus;
         std::string values_why = "vertex values L2-fitted to the leaves (vertex_values: fit)";
-        if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
+        // An anytime bake whose time ran out during the solve gets fitted values at once: the
+        // gathers would take as long again.
+        const bool out_of_time =
+            settings.max_seconds > 0.0 && seconds_since(solve_start) >= settings.max_seconds;
+        if (settings.vertex_values == BakeSettings::VertexValues::kGather && out_of_time) {
+            values_why = "vertex values L2-fitted: max_seconds ran out before the vertex gathers";
+            report.warnings.push_back("max_seconds (" + number_text(settings.max_seconds) +
+                                      " s) ran out in the solve: the vertex values are fitted, "
+                                      "not gathered");
+        }
+        if (settings.vertex_values == BakeSettings::VertexValues::kGather && !out_of_time) {
             const auto gather_start = Clock::now();
             const FinalGather gather(solver, *solution, visibility->get(), &*sky,
                                      vertex_gather_settings(settings.vertex_rays));

@@ -290,6 +290,24 @@ TEST(BakeApi, ACancelStopsTheBakeWithinASecond) {
     EXPECT_TRUE(progress.snapshot().cancelled);
 }
 
+TEST(BakeApi, AnAnytimeBakeOutOfTimeFitsItsVertexValues) {
+    // max_seconds bounds the refinement; the vertex gathers after it would take as long again,
+    // so a bake whose time ran out in the solve fits its vertex values, and says so.
+    const ImportedScene scene = import_generated(make_cornell_box());
+    Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr);
+    ASSERT_TRUE(hierarchy);
+    BakeSettings settings;  // the default eps: far more than 0.05 s of refinement
+    settings.max_seconds = 0.05;
+    Expected<BakeResult> r = bake(scene, **hierarchy, Lighting{}, settings);
+    ASSERT_TRUE(r) << r.status().to_string();
+    EXPECT_TRUE(r->report.cut_short);
+    EXPECT_EQ(r->report.vertex_rays, 0u);
+    bool warned = false;
+    for (const std::string& w : r->report.warnings)
+        warned |= w.find("the vertex values are fitted, not gathered") != std::string::npos;
+    EXPECT_TRUE(warned);
+}
+
 TEST(BakeApi, ImportRefusesAnEmptySceneAndKeepsTheBytes) {
     ImportSettings settings;
     settings.name = "upload";
