@@ -284,8 +284,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             const FinalGather gather(solver, *solution, visibility->get(), &*sky,
                                      vertex_gather_settings(settings.vertex_rays));
             VertexGatherStats gathered;
-            if (!gather_vertex_values(solver, *solution, output_element, gather, *refined,
-                                      cancelled, &gathered))
+            if (!gather_vertex_values(solver, *solution, output_element, gather, *refined, engine,
+                                      &gathered))
                 return kCancelledStatus;
             report.vertex_rays = gather.rays();
             values_why = "vertex values gathered at " + std::to_string(gathered.vertices) +

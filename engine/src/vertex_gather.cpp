@@ -82,11 +82,13 @@ FinalGatherSettings vertex_gather_settings(int rays) {
 
 bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution,
                           std::span<const uint32_t> output_element, const FinalGather& gather,
-                          RefinedMesh& mesh, const std::function<bool()>& cancelled,
+                          RefinedMesh& mesh, const Progress* progress,
                           VertexGatherStats* stats) {
-    std::atomic<size_t> gathers{0};
+    std::atomic<size_t> gathers{0}, done{0};
     std::atomic<bool> stop{false};
-    size_t vertices = 0;
+    size_t vertices = 0, total = 0;
+    for (const RefinedObject& r : mesh.objects)
+        if (!r.irradiance.empty()) total += r.vertices.size();
     for (size_t o = 0; o < mesh.objects.size() && !stop; ++o) {
         RefinedObject& r = mesh.objects[o];
         if (r.irradiance.empty()) continue;
@@ -95,7 +97,7 @@ bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution
         const bool with_radiosity = !r.radiosity.empty();
         tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(r.vertices.size()), 64),
                           [&](const tbb::blocked_range<uint32_t>& range) {
-            if (stop.load(std::memory_order_relaxed) || cancelled()) {
+            if (stop.load(std::memory_order_relaxed) || (progress && progress->cancelled())) {
                 stop = true;
                 return;
             }
@@ -147,6 +149,8 @@ bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution
                 r.irradiance[v] = h * (1.0f / weight);
                 if (with_radiosity) r.radiosity[v] = b * (1.0f / weight);
             }
+            const size_t finished = done.fetch_add(range.size()) + range.size();
+            if (progress) progress->report("gather", double(finished) / double(total));
         });
         vertices += r.vertices.size();
     }

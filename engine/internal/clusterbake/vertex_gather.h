@@ -23,10 +23,10 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <functional>
 #include <span>
 
 #include "clusterbake/final_gather.h"
+#include "clusterbake/progress.h"
 #include "clusterbake/radiosity.h"
 #include "clusterbake/refined_mesh.h"
 #include "clusterbake/scene.h"
@@ -46,11 +46,12 @@ struct VertexGatherStats {
 // Replaces each object's irradiance (and radiosity, when the object has it) with values
 // gathered at its vertices. `solver` is the solved scene (with its twins), `output_element` per
 // input triangle the solver element whose subtree covers it (as build_refined_mesh took it).
-// `cancelled` is polled between batches; it returns true to stop (the mesh is then partly
-// gathered and must not be used). Returns false when cancelled.
+// `progress` (may be null) hears "gather" with the fraction of the vertices done, and is polled
+// for a cancel between batches; cancelled, this returns false and the mesh is partly gathered
+// (not to be used).
 bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution,
                           std::span<const uint32_t> output_element, const FinalGather& gather,
-                          RefinedMesh& mesh, const std::function<bool()>& cancelled,
+                          RefinedMesh& mesh, const Progress* progress,
                           VertexGatherStats* stats = nullptr);
 
 }  // namespace clusterbake
