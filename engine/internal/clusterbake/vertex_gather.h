@@ -14,9 +14,9 @@
 // gathered once on its own plane, and the vertex takes the area-weighted mean, as the fit would
 // weigh the sides. Each is gathered a little inside the group's triangles (1% of the way to
 // their centroid): at a room's edge the vertex lies in the wall's plane, where no shadow ray can
-// tell whether the wall is seen (the Cornell box's GLB error fell from 4.2% to 3.6%). A vertex
-// copy made where the light jumps (refined_mesh.h, step 4) goes a quarter of the way, so that
-// each copy keeps its side's light. B = pi Le + rho H with the group's material.
+// tell whether the wall is seen. A vertex copy made where the light jumps (refined_mesh.h,
+// step 4) goes a quarter of the way, so that each copy keeps its side's light. B = pi Le + rho H
+// with the group's material.
 //
 // Each vertex is seeded by (object, vertex), so the values are the same for any thread count.
 #pragma once
