@@ -273,18 +273,18 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         // gathers would take as long again.
         const bool out_of_time =
             settings.max_seconds > 0.0 && seconds_since(solve_start) >= settings.max_seconds;
-        if (settings.vertex_values == BakeSettings::VertexValues::kGather && out_of_time) {
+        const bool gathered_values = settings.vertex_values == BakeSettings::VertexValues::kGather;
+        if (gathered_values && out_of_time) {
             values_why = "vertex values L2-fitted: max_seconds ran out before the vertex gathers";
             report.warnings.push_back("max_seconds (" + number_text(settings.max_seconds) +
                                       " s) ran out in the solve: the vertex values are fitted, "
                                       "not gathered");
-        }
-        if (settings.vertex_values == BakeSettings::VertexValues::kGather && !out_of_time) {
+        } else if (gathered_values) {
             const auto gather_start = Clock::now();
             const FinalGather gather(solver, *solution, visibility->get(), &*sky,
                                      vertex_gather_settings(settings.vertex_rays));
             VertexGatherStats gathered;
-            if (!gather_vertex_values(solver, *solution, output_element, gather, *refined, engine,
+            if (!gather_vertex_values(*solution, output_element, gather, *refined, engine,
                                       &gathered))
                 return kCancelledStatus;
             report.vertex_rays = gather.rays();

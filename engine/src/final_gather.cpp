@@ -23,19 +23,21 @@ struct Share {
     double weight;  // sum of the channels
 };
 
+// The corner of box b farthest along n (`farthest`) or against it.
+Vec3f corner_along(const Bounds3f& b, Vec3f n, bool farthest) {
+    const Vec3f& hi = farthest ? b.upper : b.lower;
+    const Vec3f& lo = farthest ? b.lower : b.upper;
+    return {n.x > 0 ? hi.x : lo.x, n.y > 0 ? hi.y : lo.y, n.z > 0 ? hi.z : lo.z};
+}
+
 // Whether every point of box b lies on or behind the plane through x with normal n.
 bool behind(const Bounds3f& b, Vec3f x, Vec3f n) {
-    // The box corner farthest along n.
-    const Vec3f far{n.x > 0 ? b.upper.x : b.lower.x, n.y > 0 ? b.upper.y : b.lower.y,
-                    n.z > 0 ? b.upper.z : b.lower.z};
-    return dot(far - x, n) <= 0.0f;
+    return dot(corner_along(b, n, true) - x, n) <= 0.0f;
 }
 
 // Whether every point of box b lies strictly in front of the plane through x with normal n.
 bool in_front(const Bounds3f& b, Vec3f x, Vec3f n) {
-    const Vec3f near{n.x > 0 ? b.lower.x : b.upper.x, n.y > 0 ? b.lower.y : b.upper.y,
-                     n.z > 0 ? b.lower.z : b.upper.z};
-    return dot(near - x, n) > 0.0f;
+    return dot(corner_along(b, n, false) - x, n) > 0.0f;
 }
 
 // Per split surface element, how far its leaves' B spread: (max - min) / mean of the largest

@@ -80,10 +80,11 @@ FinalGatherSettings vertex_gather_settings(int rays) {
     return s;
 }
 
-bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution,
+bool gather_vertex_values(const RadiositySolution& solution,
                           std::span<const uint32_t> output_element, const FinalGather& gather,
                           RefinedMesh& mesh, const Progress* progress,
                           VertexGatherStats* stats) {
+    const Scene& solver = solution.elements.scene();
     std::atomic<size_t> gathers{0}, done{0};
     std::atomic<bool> stop{false};
     size_t vertices = 0, total = 0;

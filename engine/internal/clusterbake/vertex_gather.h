@@ -44,12 +44,13 @@ struct VertexGatherStats {
 };
 
 // Replaces each object's irradiance (and radiosity, when the object has it) with values
-// gathered at its vertices. `solver` is the solved scene (with its twins), `output_element` per
-// input triangle the solver element whose subtree covers it (as build_refined_mesh took it).
+// gathered at its vertices. `output_element`: per input triangle, the element of `solution`
+// whose subtree covers it (as build_refined_mesh took it); normals and materials are those of
+// the solved scene (solution.elements.scene(), with its twins).
 // `progress` (may be null) hears "gather" with the fraction of the vertices done, and is polled
 // for a cancel between batches; cancelled, this returns false and the mesh is partly gathered
 // (not to be used).
-bool gather_vertex_values(const Scene& solver, const RadiositySolution& solution,
+bool gather_vertex_values(const RadiositySolution& solution,
                           std::span<const uint32_t> output_element, const FinalGather& gather,
                           RefinedMesh& mesh, const Progress* progress,
                           VertexGatherStats* stats = nullptr);
