@@ -44,6 +44,9 @@ Hasher::Hasher(uint64_t seed) : seed_(seed) {
 }
 
 void Hasher::update(const void* data, size_t size) {
+    // An empty std::vector gives (nullptr, 0), and memcpy from a null pointer is undefined even
+    // for 0 bytes.
+    if (size == 0) return;
     const uint8_t* p = static_cast<const uint8_t*>(data);
     total_ += size;
     if (buffered_ + size < 32) {

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <span>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,17 @@ TEST(Hash, StreamingEqualsOneShot) {
             h.update(data.data() + at, std::min(piece, data.size() - at));
         EXPECT_EQ(h.digest(), whole) << "piece " << piece;
     }
+}
+
+// An empty vector's data() may be null; found by cluster_cache_fuzz (UBSan: null passed to
+// memcpy), so the sanitizer build runs this.
+TEST(Hash, EmptyInputMayBeNull) {
+    const std::vector<uint64_t> empty;
+    EXPECT_EQ(hash_bytes(empty.data(), 0), hash_bytes("", 0));
+    Hasher h;
+    h.update(nullptr, 0);
+    h.update_span(std::span<const uint64_t>(empty));
+    EXPECT_EQ(h.digest(), 0xEF46DB3751D8E999ull);
 }
 
 TEST(Hash, Hex) { EXPECT_EQ(hex64(0x0123456789abcdefull), "0123456789abcdef"); }
