@@ -30,6 +30,30 @@ std::string sniff_mime(std::span<const uint8_t> b, const std::string& uri) {
     return "";
 }
 
+// The file name tinygltf 2.7 opens for a URI (its dlib::urldecode): "%XY" is the byte 0xXY, a
+// non-hex digit counting as 0, and '+' is a space. Decoding differently would make the export
+// look for another file than the one the import read.
+std::string tinygltf_decoded_uri(const std::string& uri) {
+    const auto hex = [](char c) -> int {
+        if (c >= '0' && c <= '9') return c - '0';
+        if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+        if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+        return 0;
+    };
+    std::string out;
+    for (size_t i = 0; i < uri.size(); ++i) {
+        if (uri[i] == '+') {
+            out += ' ';
+        } else if (uri[i] == '%' && i + 2 < uri.size()) {
+            out += char(hex(uri[i + 1]) << 4 | hex(uri[i + 2]));
+            i += 2;
+        } else {
+            out += uri[i];
+        }
+    }
+    return out;
+}
+
 }  // namespace
 
 Status Reader::read_external(const std::string& uri, const std::string& loc,
@@ -39,19 +63,34 @@ Status Reader::read_external(const std::string& uri, const std::string& loc,
                        "\" refused: untrusted input must be a GLB or use data: URIs only");
     if (uri.find("://") != std::string::npos)
         return {StatusCode::kUnsupported, loc + ": URI \"" + uri + "\" is not a file path"};
-    std::string joined = uri;
+    const std::string name = tinygltf_decoded_uri(uri);
+    std::string joined = name;
     if (!base_dir_.empty())
-        joined = base_dir_.back() == '/' ? base_dir_ + uri : base_dir_ + "/" + uri;
+        joined = base_dir_.back() == '/' ? base_dir_ + name : base_dir_ + "/" + name;
+    const auto over_cap = [&](uintmax_t size) {
+        return size > options_.max_bytes - std::min(options_.max_bytes, read_);
+    };
+    const auto too_large = [&](const std::string& path) -> Status {
+        return {StatusCode::kTooLarge, loc + ": " + path +
+                                           ": input and external files exceed the cap of " +
+                                           std::to_string(options_.max_bytes) + " bytes"};
+    };
+    if (options_.sidecar_files) {
+        const auto file = options_.sidecar_files->find(joined);
+        if (file == options_.sidecar_files->end())
+            return {StatusCode::kIoError, loc + ": cannot read " + joined + ": no such file"};
+        if (over_cap(file->second.size())) return too_large(joined);
+        out->assign(file->second.begin(), file->second.end());
+        read_ += out->size();
+        return Status::ok();
+    }
     const std::filesystem::path path(joined);
     std::error_code ec;
     const uintmax_t size = std::filesystem::file_size(path, ec);
     if (ec)
         return {StatusCode::kIoError,
                 loc + ": cannot read " + path.string() + ": " + ec.message()};
-    if (size > options_.max_bytes - std::min(options_.max_bytes, read_))
-        return {StatusCode::kTooLarge, loc + ": " + path.string() +
-                                           ": input and external files exceed the cap of " +
-                                           std::to_string(options_.max_bytes) + " bytes"};
+    if (over_cap(size)) return too_large(path.string());
     std::ifstream in(path, std::ios::binary);
     out->resize(size_t(size));
     if (!in || !in.read(reinterpret_cast<char*>(out->data()), std::streamsize(size)))

@@ -23,8 +23,9 @@ public:
         : options_(options), base_dir_(std::move(base_dir)), read_(already_read) {}
 
     // The bytes behind an external URI (trusted mode only), resolved exactly as the importer
-    // resolves them: tinygltf 2.7 joins base_dir + "/" + uri as strings and does not
-    // percent-decode, so the exporter reads the very files the Scene was made from.
+    // resolves them: tinygltf 2.7 percent-decodes the URI (and reads '+' as a space), then joins
+    // base_dir + "/" + it as strings, so the exporter reads the very files the Scene was made
+    // from.
     Status read_external(const std::string& uri, const std::string& loc,
                          std::vector<uint8_t>* out);
 

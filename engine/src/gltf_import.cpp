@@ -54,6 +54,8 @@ struct LoadContext {
     bool untrusted = false;
     size_t max_bytes = 0;
     size_t bytes_read = 0;                 // input plus external files so far
+    const SidecarFiles* sidecar_files = nullptr;  // when set, the only files there are
+    std::string folder;                    // base_dir + "/", or "" for the current directory
     bool too_large = false;
     std::vector<std::string> refused;      // external paths refused in untrusted mode
     std::map<int, std::vector<unsigned char>> encoded_images;  // image index -> PNG/JPEG bytes
@@ -70,6 +72,10 @@ bool fs_file_exists(const std::string& path, void* user) {
         ctx->refuse(path);
         return false;
     }
+    // tinygltf looks in base_dir, then in "." (the process's directory): a file missing beside
+    // the scene must not be taken from wherever the tool runs.
+    if (path.rfind(ctx->folder, 0) != 0) return false;
+    if (ctx->sidecar_files) return ctx->sidecar_files->count(path) > 0;
     struct stat st {};
     return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
 }
@@ -77,6 +83,14 @@ bool fs_file_exists(const std::string& path, void* user) {
 // tinygltf's default expands paths with wordexp(), i.e. shell expansion of a file name taken
 // from the glTF: never do that, even for trusted input.
 std::string fs_expand_path(const std::string& path, void*) { return path; }
+
+// False, with too_large set, when `size` more bytes would take the input over the cap.
+bool fits_cap(LoadContext* ctx, uintmax_t size, std::string* err) {
+    if (size <= ctx->max_bytes - std::min(ctx->max_bytes, ctx->bytes_read)) return true;
+    ctx->too_large = true;
+    if (err) *err = "over the input cap";
+    return false;
+}
 
 bool fs_read_file(std::vector<unsigned char>* out, std::string* err, const std::string& path,
                   void* user) {
@@ -86,17 +100,24 @@ bool fs_read_file(std::vector<unsigned char>* out, std::string* err, const std::
         if (err) *err = "file access is disabled for untrusted input";
         return false;
     }
+    if (ctx->sidecar_files) {
+        const auto file = ctx->sidecar_files->find(path);
+        if (file == ctx->sidecar_files->end()) {
+            if (err) *err = "no such file";
+            return false;
+        }
+        if (!fits_cap(ctx, file->second.size(), err)) return false;
+        out->assign(file->second.begin(), file->second.end());
+        ctx->bytes_read += out->size();
+        return true;
+    }
     std::error_code ec;
     const uintmax_t size = std::filesystem::file_size(path, ec);
     if (ec) {
         if (err) *err = ec.message();
         return false;
     }
-    if (size > ctx->max_bytes - std::min(ctx->max_bytes, ctx->bytes_read)) {
-        ctx->too_large = true;
-        if (err) *err = "over the input cap";
-        return false;
-    }
+    if (!fits_cap(ctx, size, err)) return false;
     std::ifstream in(path, std::ios::binary);
     out->resize(size_t(size));
     if (!in || !in.read(reinterpret_cast<char*>(out->data()), std::streamsize(size))) {
@@ -497,7 +518,7 @@ public:
                 "dropped " + std::to_string(result_.dropped_triangles) + " of " +
                 std::to_string(drawn) +
                 " triangles: degenerate (zero area in float) or non-finite after transform");
-        return Status::ok();
+        return check_scene_extent(corners_);
     }
 
 private:
@@ -563,6 +584,8 @@ private:
             const uint32_t first = uint32_t(scene.triangle_count());
             auto emit = [&](uint32_t a, uint32_t b, uint32_t c) {
                 if (mirrored) std::swap(b, c);
+                for (const uint32_t corner : {a, b, c})
+                    if (is_finite(world[corner])) corners_.grow(world[corner]);
                 if (scene.add_triangle(world[a], world[b], world[c], material, object,
                                        {a, b, c}))
                     return;
@@ -653,6 +676,7 @@ private:
     std::map<int, std::vector<Vec3f>> positions_;
     std::set<std::string> warned_;
     int default_material_ = -1;
+    Bounds3f corners_;  // every finite triangle corner, dropped triangles' too
 };
 
 std::string hex_prefix(std::span<const uint8_t> bytes) {
@@ -717,12 +741,19 @@ Status check_external_uris(std::span<const uint8_t> json_bytes, const ImportOpti
             if (has_scheme(uri) || (!path.empty() && (path[0] == '/' || path[0] == '\\')))
                 return invalid(where + ": absolute URI \"" + uri + "\" not allowed: a glTF "
                                "refers to files beside it by relative URIs");
-            if (options.allow_external_uris) continue;
             const fs::path target = (base / path).lexically_normal();
+            // Images are checked after the parse, which reads them; a buffer that is not there
+            // would fail inside the parser, with neither its field nor its folder named.
+            if (array == std::string_view("buffers") && !options.sidecar_files &&
+                !fs::exists(target, ec))
+                return invalid(where + ": \"" + uri + "\" not found (a file beside the scene, in " +
+                               real_base.string() + ")");
+            if (options.allow_external_uris) continue;
             const fs::path inside = target.lexically_relative(base.lexically_normal());
             bool outside = inside.empty() || *inside.begin() == "..";
-            if (!outside && fs::exists(target, ec)) {
-                // A symbolic link inside the folder may still point out of it.
+            if (!outside && !options.sidecar_files && fs::exists(target, ec)) {
+                // A symbolic link inside the folder may still point out of it (files held in
+                // memory have no links, and the disk must not be consulted for them).
                 const fs::path real = fs::weakly_canonical(target, ec);
                 const fs::path rel = real.lexically_relative(real_base);
                 outside = rel.empty() || *rel.begin() == "..";
@@ -774,6 +805,8 @@ Expected<ImportResult> import_impl(std::span<const uint8_t> bytes, const ImportO
     ctx.untrusted = options.untrusted;
     ctx.max_bytes = options.max_bytes;
     ctx.bytes_read = bytes.size();
+    ctx.sidecar_files = options.untrusted ? nullptr : options.sidecar_files;
+    if (!base_dir.empty()) ctx.folder = base_dir.back() == '/' ? base_dir : base_dir + "/";
     tinygltf::TinyGLTF loader;
     loader.SetFsCallbacks(
         {&fs_file_exists, &fs_expand_path, &fs_read_file, &fs_write_file, &ctx});

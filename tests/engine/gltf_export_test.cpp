@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "clusterbake/gltf_import.h"
+#include "clusterbake/sidecar_files.h"
 #include "clusterbake/vertex_fit.h"
 #include "gltf_test_files.h"
 #include "parse_glb.h"
@@ -687,6 +688,75 @@ TEST(GltfExport, ExternalFilesAreEmbeddedInTrustedModeOnly) {
     Status missing = write_baked_glb(dir.file("scene.gltf"), out_path, imported->scene, values);
     EXPECT_EQ(missing.code(), StatusCode::kIoError);
     EXPECT_NE(missing.message().find("checker.png"), std::string::npos) << missing.message();
+}
+
+// tinygltf percent-decodes a URI before it opens the file; the export must open the same file,
+// or a bake of a scene with "my%20scene.bin" solved, then failed in the export.
+TEST(GltfExport, PercentEscapedUrisReadTheFilesTheImportRead) {
+    TempDir dir;
+    GltfBuilder b = make_file({.image_in_buffer = false});
+    json doc = b.doc;
+    doc["buffers"] = json::array({{{"byteLength", b.bin.size()}, {"uri", "my%20scene.bin"}}});
+    doc["images"][0] = {{"uri", "checker%2Dpattern.png"}};
+    write_file(dir.file("my scene.bin"), b.bin);
+    write_file(dir.file("checker-pattern.png"), checker_png());
+    const std::string text = doc.dump();
+    write_file(dir.file("scene.gltf"),
+               std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
+
+    Expected<ImportResult> imported = import_gltf_file(dir.file("scene.gltf"));
+    ASSERT_TRUE(imported) << imported.status().to_string();
+    const std::vector<uint8_t> input(text.begin(), text.end());
+    const BakedVertexValues values = make_values(imported->scene, input);
+    const Status written =
+        write_baked_glb(dir.file("scene.gltf"), dir.file("baked.glb"), imported->scene, values);
+    EXPECT_TRUE(written) << written.to_string();
+}
+
+// Files held in memory (sidecar_files.h) stand in for the scene's folder: import and export read
+// them and never the disk, and the URI rules of a trusted import still apply.
+TEST(GltfExport, SidecarFilesStandInForTheScenesFolder) {
+    GltfBuilder b = make_file({.image_in_buffer = false});
+    json doc = b.doc;
+    doc["buffers"] = json::array({{{"byteLength", b.bin.size()}, {"uri", "scene.bin"}}});
+    doc["images"][0] = {{"uri", "textures/checker.png"}};
+    std::string text = doc.dump();
+    std::vector<uint8_t> input(text.begin(), text.end());
+    SidecarFiles files;
+    files["in-memory/scene.bin"] = b.bin;
+    files["in-memory/textures/checker.png"] = checker_png();
+    ImportOptions import_options;
+    import_options.sidecar_files = &files;
+    Expected<ImportResult> imported = import_gltf_memory(input, import_options, "in-memory");
+    ASSERT_TRUE(imported) << imported.status().to_string();
+    ExportOptions options;
+    options.sidecar_files = &files;
+    Expected<ExportResult> baked = export_baked_glb(
+        input, imported->scene, make_values(imported->scene, input), options, "in-memory");
+    ASSERT_TRUE(baked) << baked.status().to_string();
+    const tinygltf::Model m = testing::parse_glb(baked->glb);
+    ASSERT_EQ(m.images.size(), 1u);
+    EXPECT_TRUE(m.images[0].uri.empty());
+    const auto png = view_bytes(m, m.images[0].bufferView);
+    const std::vector<uint8_t> want = checker_png();
+    EXPECT_TRUE(std::equal(png.begin(), png.end(), want.begin(), want.end()));
+
+    // A file the map lacks is missing.
+    files.erase("in-memory/textures/checker.png");
+    Expected<ImportResult> missing = import_gltf_memory(input, import_options, "in-memory");
+    ASSERT_FALSE(missing);
+    EXPECT_NE(missing.status().message().find("images[0].uri"), std::string::npos)
+        << missing.status().message();
+    // A URI out of the folder is refused before any lookup, though the map holds the file.
+    doc["images"][0] = {{"uri", "../checker.png"}};
+    text = doc.dump();
+    input.assign(text.begin(), text.end());
+    files["in-memory/../checker.png"] = checker_png();
+    Expected<ImportResult> outside = import_gltf_memory(input, import_options, "in-memory");
+    ASSERT_FALSE(outside);
+    EXPECT_NE(outside.status().message().find("resolves outside the scene's folder"),
+              std::string::npos)
+        << outside.status().message();
 }
 
 TEST(GltfExport, BadInputsAreLocatedErrors) {

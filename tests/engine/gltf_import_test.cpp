@@ -14,6 +14,7 @@
 
 #include <unistd.h>
 
+#include "clusterbake/sidecar_files.h"
 #include "gltf_test_files.h"
 
 namespace clusterbake {
@@ -507,6 +508,25 @@ TEST(GltfImport, UntrustedModeRefusesExternalFiles) {
     r = import(t.gltf_bytes(), untrusted);
     ASSERT_FALSE(r);
     EXPECT_NE(r.status().message().find(absolute), std::string::npos) << r.status().message();
+}
+
+// tinygltf looks for a file in base_dir and then in "." (the process's directory); only the
+// scene's folder counts. Files held in memory (sidecar_files.h) show where it looks.
+TEST(GltfImport, FilesAreNotTakenFromTheCurrentDirectory) {
+    GltfBuilder b = triangle_mesh();
+    b.set_scene({b.add_node({{"mesh", 0}})});
+    b.doc["buffers"] = {{{"uri", "tri.bin"}, {"byteLength", b.bin.size()}}};
+    SidecarFiles files;
+    files["./tri.bin"] = b.bin;
+    ImportOptions options;
+    options.sidecar_files = &files;
+    auto r = import_gltf_memory(b.gltf_bytes(), options, "scene-folder");
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.status().message().find("tri.bin"), std::string::npos) << r.status().message();
+    files["scene-folder/tri.bin"] = b.bin;
+    r = import_gltf_memory(b.gltf_bytes(), options, "scene-folder");
+    ASSERT_TRUE(r) << r.status().to_string();
+    EXPECT_EQ(r->scene.triangle_count(), 1u);
 }
 
 // Every file a scene references is read at import: a missing image fails it, located, before any

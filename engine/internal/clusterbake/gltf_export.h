@@ -95,6 +95,7 @@
 #include <vector>
 
 #include "clusterbake/scene.h"
+#include "clusterbake/sidecar_files.h"
 #include "clusterbake/status.h"
 #include "clusterbake/vec.h"
 
@@ -139,6 +140,9 @@ struct ExportOptions {
     bool untrusted = false;
     // Cap on the input plus the external files read (trusted mode). Default 512 MiB, as import.
     size_t max_bytes = size_t(512) << 20;
+    // Trusted mode: when set, external files are read from this map instead of the file system
+    // (sidecar_files.h), as ImportOptions::sidecar_files. Not owned; must outlive the call.
+    const SidecarFiles* sidecar_files = nullptr;
 };
 
 // kInvalidInput naming the field when a setting is out of range.

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "clusterbake/scene.h"
+#include "clusterbake/sidecar_files.h"
 #include "clusterbake/status.h"
 
 namespace clusterbake {
@@ -24,6 +25,9 @@ struct ImportOptions {
     // (after "..", percent-escapes and symbolic links); an absolute path or a URI with a scheme
     // other than data: is refused. True allows relative URIs that leave the folder.
     bool allow_external_uris = false;
+    // Trusted mode: when set, external files are read from this map instead of the file system
+    // (sidecar_files.h); the URI rules above still apply. Not owned; must outlive the call.
+    const SidecarFiles* sidecar_files = nullptr;
 };
 
 struct ImportResult {
