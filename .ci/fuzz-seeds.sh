@@ -20,17 +20,24 @@ cp "$repo"/engine/fuzz/seeds/gltf_import_fuzz/* "$gltf_out/"
 
 if [[ -d $scenes ]]; then
     # Each .gltf with the files its buffer and image URIs name, as "\n#sidecar NAME\n" + bytes
-    # (NAME percent-decoded, as tinygltf opens it).
+    # (NAME percent-decoded, as tinygltf opens it). Images over 64 KiB become a 1x1 PNG, so that
+    # a scene like the tea set fits the harness's 1 MiB cap.
     python3 - "$scenes" "$gltf_out" <<'PY'
-import json, pathlib, sys, urllib.parse
+import base64, json, pathlib, sys, urllib.parse
 scenes, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+tiny_png = base64.b64decode("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR4nGP4"
+                            "//8/AAX+Av4N70a4AAAAAElFTkSuQmCC")
 for gltf in sorted(scenes.rglob("*.gltf")):
     data = gltf.read_bytes()
     doc = json.loads(data)
-    names = [e["uri"] for key in ("buffers", "images") for e in doc.get(key, [])
-             if isinstance(e.get("uri"), str) and not e["uri"].startswith("data:")]
-    for name in dict.fromkeys(urllib.parse.unquote_plus(n) for n in names):
-        data += b"\n#sidecar " + name.encode() + b"\n" + (gltf.parent / name).read_bytes()
+    uris = {key: [e["uri"] for e in doc.get(key, []) if isinstance(e.get("uri"), str)
+                  and not e["uri"].startswith("data:")] for key in ("buffers", "images")}
+    for key, names in uris.items():
+        for name in dict.fromkeys(urllib.parse.unquote_plus(n) for n in names):
+            body = (gltf.parent / name).read_bytes()
+            if key == "images" and len(body) > 64 << 10:
+                body = tiny_png
+            data += b"\n#sidecar " + name.encode() + b"\n" + body
     (out / f"scene_{gltf.parent.name}_{gltf.stem}.framed").write_bytes(data)
 PY
     scene_files=("$scenes"/*/*.gltf "$scenes"/*/*.glb)
