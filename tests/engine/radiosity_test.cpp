@@ -45,9 +45,12 @@ Expected<RadiositySolution> solve_with_rays(const Scene& scene, ClusterTree& tre
     return solve(scene, tree, settings);
 }
 
-TEST(Radiosity, FurnaceMatchesClosedForm) {
+TEST(Radiosity, FurnaceConvergesToTheClosedForm) {
     // Closed box, every face emitting E = pi Le with reflectance rho: B = E / (1 - rho), within
     // 1% in at most 100 sweeps (plain Gauss-Seidel would need about 7,000 at rho = 0.999).
+    // A convergence test, not one of transport: every leaf here is enclosed, so its gather is
+    // rescaled to coverage 1 (radiosity.h, "Energy normalisation") and the closed form comes out
+    // whatever the form factors. stiff_reference_test.cpp checks transport in stiff boxes.
     for (float rho : {0.5f, 0.9f, 0.99f, 0.999f, 0.9999f}) {
         const Scene scene = closed_box(2, rho, 1.0f);
         ClusterTree tree;

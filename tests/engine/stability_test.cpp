@@ -234,14 +234,16 @@ TEST(Stability, ASingleTriangle) {
     EXPECT_NEAR(solved->solution_ref().triangle_radiosity(0).x, 2.0 * kPi, 1e-5);
 }
 
-TEST(Stability, ClosedSphereFurnace) {
+TEST(Stability, ClosedSphereFurnaceConvergesToTheClosedForm) {
 #ifdef CLUSTERBAKE_SANITIZED
     GTEST_SKIP() << "37 s under the sanitizers; the closed box furnaces run here, this one in the release build";
 #endif
     // Every facet of a closed sphere (512 facets) emits E = pi with reflectance rho: B =
     // E / (1 - rho) everywhere, within 1% (the furnace bound), in at most 100 sweeps,
     // for rho up to 0.9999 (an amplification of 1e4). Unlike the box, every pair of facets sees
-    // each other at a different angle, and none is coplanar.
+    // each other at a different angle, and none is coplanar. A convergence test: every leaf is
+    // enclosed, so the energy normalisation makes the closed form come out whatever the form
+    // factors (stiff_reference_test.cpp checks transport).
     for (float rho : {0.9f, 0.99f, 0.999f, 0.9999f}) {
         const Scene scene = make_furnace_sphere(3, rho, Vec3f(1.0f));
         std::unique_ptr<Solved> solved = solve(scene);
