@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string_view>
 #include <vector>
 
@@ -109,12 +110,10 @@ TEST(Radiosity, ClosedSceneConservesEnergy) {
                     rho, absorbed / emitted, solution->stats.links, solution->stats.elements,
                     solution->stats.sweeps, solution->stats.normalisation_min,
                     solution->stats.normalisation_max);
-        // Tolerance: 0.5% (the energy-balance bound) with reflecting walls. With black
-        // walls, 1%: they keep coarse links among themselves (they never carry light, so nothing
-        // refines them), and those links' errors in the leaves' coverage make the energy
-        // normalisation take about 0.5% of the lamp's light (measured 0.9938 to 0.9948, and
-        // no better at 0.001). This is the normalisation's known cost; see radiosity.h.
-        EXPECT_NEAR(absorbed / emitted, 1.0, rho == 0.0f ? 0.01 : 0.005) << "rho " << rho;
+        // Tolerance: 0.5%, the energy-balance bound, black walls included. Measured
+        // 1.0014, 0.9991 and 0.9993 at rho 0, 0.6 and 0.9. (Black walls were held to 1% while
+        // an earlier energy normalisation measured 0.9938 to 0.9948 here.)
+        EXPECT_NEAR(absorbed / emitted, 1.0, 0.005) << "rho " << rho;
     }
 }
 
@@ -210,10 +209,12 @@ TEST(Radiosity, PointLightOverAPlane) {
     int found = 0;
     const double worst = worst_floor_error(*solution, 0.5f, exact, found);
     ASSERT_GT(found, 0);
-    // Tolerance: 3%: the light is averaged at 4 points per element, and elements are split
-    // where it varies by more than eps (0.01) of the largest B; here B = 0 (a black floor), so
-    // the threshold falls back on the irradiance itself through the minimum receiver weight.
-    EXPECT_LT(worst, 0.03) << found << " elements";
+    std::printf("  worst relative error %.2e over %d floor elements\n", worst, found);
+    // Tolerance: 2%: the light is averaged at 4 points per element, and elements are split
+    // where it varies by more than the threshold; here B = 0 (a black floor), so the threshold
+    // falls back on the irradiance itself through the minimum receiver weight. Measured 4.1e-5
+    // over the 2048 elements there (about 3 cm across).
+    EXPECT_LT(worst, 0.02) << found << " elements";
     EXPECT_GT(solution->stats.direct_rays, 0u);
 }
 
