@@ -85,19 +85,27 @@ Bake bake(const Scene& scene, const Visibility* visibility, bool sharp) {
     return b;
 }
 
-// The mean relative error of the gathered irradiance over the probes, against the path tracer.
-double mean_relative_error(const Scene& scene, const Bake& b, const Visibility* visibility,
-                           const std::vector<Probe>& probes,
-                           const std::vector<ReferenceValue>& reference) {
+// The relative error of the gathered irradiance at the probes against the path tracer: its
+// mean (signed) and its largest magnitude.
+struct RelativeErrors {
+    double mean = 0.0;
+    double worst = 0.0;
+};
+
+RelativeErrors relative_errors(const Scene& scene, const Bake& b, const Visibility* visibility,
+                               const std::vector<Probe>& probes,
+                               const std::vector<ReferenceValue>& reference) {
     const FinalGather gather(scene, *b.solution, visibility, nullptr);
     const ProbeResults ours = evaluate_probes(scene, *b.tree, *b.solution, probes, &gather);
-    double sum = 0.0;
+    RelativeErrors out;
     for (size_t i = 0; i < probes.size(); ++i) {
         const double h = ours.irradiance[i].x, ref = reference[i].irradiance.x;
         EXPECT_TRUE(std::isfinite(h) && h >= 0.0) << "probe " << i;
-        sum += (h - ref) / ref;
+        const double e = (h - ref) / ref;
+        out.mean += e / double(probes.size());
+        out.worst = std::max(out.worst, std::fabs(e));
     }
-    return sum / double(probes.size());
+    return out;
 }
 
 // The scene, its visibility and both bakes, made once per process, when a test first asks (ctest
@@ -124,16 +132,17 @@ const Shared& shared() {
     return *made;
 }
 
-TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
+TEST(SharpChanges, TheDefaultKeepsTheLightOfALampsGap) {
 #ifdef CLUSTERBAKE_SANITIZED
     // An accuracy test; the sanitizers check the same code in the test below.
     GTEST_SKIP() << "accuracy test, skipped in sanitizer builds";
 #endif
-    // The ceiling inside the gap against the path tracer. A gap leaf's over-coverage comes from
-    // the links it inherits from coarser ceiling elements half outside the gap, which see the
-    // floor that the lamp hides from the leaf; proportional normalisation (--no-sharp) takes it
-    // from all of its links alike, the lamp's light too, and the cavity's inter-reflection
-    // amplifies the loss. Measured: proportional -25.9%, sharp -2.9%, reference noise 0.13%.
+    // The ceiling inside the gap against the path tracer, with the default settings (sharp).
+    // A gap leaf's over-coverage comes from the links it inherits from coarser ceiling elements
+    // half outside the gap, which see the floor that the lamp hides from the leaf; the default
+    // normalisation takes it from those inherited links first, so the lamp's light stays.
+    // Proportional normalisation (--no-sharp, printed for comparison, not asserted) takes it
+    // from all of a leaf's links alike, and the cavity's inter-reflection amplifies the loss.
     const Shared& b = shared();
     ASSERT_TRUE(b.visibility && b.plain.solution && b.sharp.solution);
     const Scene& scene = b.two_sided.scene;
@@ -152,15 +161,19 @@ TEST(SharpChanges, KeepTheLightOfALampsGapThatProportionalNormalisationLoses) {
 
     const Bake& plain = b.plain;
     const Bake& sharp = b.sharp;
-    const double plain_error = mean_relative_error(scene, plain, visibility, probes, *reference);
-    const double sharp_error = mean_relative_error(scene, sharp, visibility, probes, *reference);
-    std::printf("  gap ceiling, mean relative error: proportional %+.4f (%zu links), sharp %+.4f "
-                "(%zu links); reference noise at most %.4f\n",
-                plain_error, plain.solution->stats.links, sharp_error, sharp.solution->stats.links,
-                noise);
-    EXPECT_LT(std::fabs(sharp_error), 0.05);
-    // The default's known loss (radiosity.h); should it shrink, the documentation must change.
-    EXPECT_LT(plain_error, -0.15);
+    const RelativeErrors plain_error = relative_errors(scene, plain, visibility, probes, *reference);
+    const RelativeErrors sharp_error = relative_errors(scene, sharp, visibility, probes, *reference);
+    std::printf("  gap ceiling, relative error: default (sharp) mean %+.4f, worst %.4f (%zu "
+                "links); --no-sharp mean %+.4f, worst %.4f (%zu links); reference noise at most "
+                "%.4f (%d paths)\n",
+                sharp_error.mean, sharp_error.worst, sharp.solution->stats.links,
+                plain_error.mean, plain_error.worst, plain.solution->stats.links, noise,
+                reference_settings.samples_per_probe);
+    // Tolerance: 5%, for the mean and for every probe. Measured: mean -2.9%, worst 3.3%, with
+    // a reference of 16384 paths per probe (relative standard error at most 0.13%).
+    // --no-sharp measured mean -27.0%, worst 28.9% (radiosity.h, "Energy normalisation").
+    EXPECT_LT(std::fabs(sharp_error.mean), 0.05);
+    EXPECT_LT(sharp_error.worst, 0.05);
 }
 
 // The smallest leaf of `scene`'s ceiling (its first 32 triangles) and whether every leaf below
