@@ -208,8 +208,10 @@ std::vector<Probe> open_box_probes() {
 // The tolerances of the open boxes: 6% at each probe, 3% for their mean. Both solves are too
 // bright 5 cm from a corner (measured +4.0% and +4.5%; the leaves at a room's edge are solved
 // too bright, final_gather.h, near_radii, says why) and a little too bright on average (+0.9%
-// and +1.6%), which the closed boxes are not; unlike theirs, no leaf here is enclosed and
-// rescaled (not shown to be the cause).
+// and +1.6%), which the closed boxes are not. Both shrink with eps, so they are the
+// discretisation's: at rho 0.99, eps 0.01, 0.002 (the default) and 0.0005 measured mean +2.2%,
+// +1.6%, +0.6%, worst 6.2%, 4.5%, 2.3% (at min_area_fraction 1e-4 instead of 1e-5: +1.7%,
+// +1.4%, +0.4%, worst 5.3%, 3.7%, 1.6%).
 // Why the tolerances have teeth (measured once, with these probes and paths, by solving with
 // every reflectance scaled by s and handing the final gather B / s, which is the solve with
 // every form factor scaled by s, as the sky's direct light has no form factor): s = 0.9 moved
