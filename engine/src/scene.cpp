@@ -1,6 +1,9 @@
 #include "clusterbake/scene.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 namespace clusterbake {
 
@@ -32,7 +35,7 @@ bool Scene::add_triangle(Vec3f a, Vec3f b, Vec3f c, uint32_t material_index,
     const double nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
     const double len = std::sqrt(nx * nx + ny * ny + nz * nz);
     const float triangle_area = static_cast<float>(0.5 * len);
-    if (!(len > 0.0) || !std::isfinite(len) || !(triangle_area > 0.0f)) return false;
+    if (!(len > 0.0) || !std::isfinite(triangle_area) || !(triangle_area > 0.0f)) return false;
     p0.push_back(a);
     p1.push_back(b);
     p2.push_back(c);
@@ -42,6 +45,39 @@ bool Scene::add_triangle(Vec3f a, Vec3f b, Vec3f c, uint32_t material_index,
     object.push_back(object_index);
     source_vertices.push_back(source);
     return true;
+}
+
+namespace {
+
+std::string number(double x) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.3g", x);
+    return text;
+}
+
+}  // namespace
+
+Status check_scene_extent(const Bounds3f& b) {
+    if (!(b.lower.x <= b.upper.x)) return Status::ok();
+    const double dx = double(b.upper.x) - b.lower.x, dy = double(b.upper.y) - b.lower.y,
+                 dz = double(b.upper.z) - b.lower.z;
+    const double diagonal = std::sqrt(dx * dx + dy * dy + dz * dz);
+    double coordinate = 0.0;
+    for (const Vec3f corner : {b.lower, b.upper})
+        for (int axis = 0; axis < 3; ++axis)
+            coordinate = std::max(coordinate, std::fabs(double(corner[axis])));
+    const std::string range = "the supported range is a bounding-box diagonal of " +
+                              number(kMinSceneExtent) + " to " + number(kMaxSceneExtent) +
+                              " and coordinates within +-" + number(kMaxSceneCoordinate) +
+                              " (scene units, after node transforms); rescale the scene";
+    if (!(diagonal >= kMinSceneExtent && diagonal <= kMaxSceneExtent))
+        return Status(StatusCode::kInvalidInput,
+                      "the scene's extent (bounding-box diagonal) is " + number(diagonal) + "; " +
+                          range);
+    if (!(coordinate <= kMaxSceneCoordinate))
+        return Status(StatusCode::kInvalidInput,
+                      "the scene reaches a coordinate of " + number(coordinate) + "; " + range);
+    return Status::ok();
 }
 
 }  // namespace clusterbake

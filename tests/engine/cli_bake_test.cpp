@@ -339,6 +339,70 @@ TEST_F(CliBake, BufferUrisOutsideTheScenesFolderAreRefused) {
     EXPECT_EQ(still.exit_code, 2) << describe(still);
 }
 
+// A scene beyond the scales the engine computes correctly (scene.h: kMinSceneExtent,
+// kMaxSceneExtent, kMaxSceneCoordinate) is bad input that names its extent and the range;
+// before, 1e18 aborted in Embree, 1e19 baked 67% too bright and 1e20 hung. A missing buffer
+// file is bad input too, naming the scene and the field.
+TEST_F(CliBake, ExtremeScalesAndMissingFilesAreBadInputThatSaysWhy) {
+    const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    std::ofstream(path("tri.bin"), std::ios::binary)
+        .write(reinterpret_cast<const char*>(corners), 36);
+    auto write_scene = [&](const std::string& name, double scale, double offset,
+                           const std::string& uri = "tri.bin") {
+        const json doc = {
+            {"asset", {{"version", "2.0"}}}, {"scene", 0}, {"scenes", {{{"nodes", {0}}}}},
+            {"nodes", {{{"mesh", 0}, {"scale", {scale, scale, scale}},
+                        {"translation", {offset, 0.0, 0.0}}}}},
+            {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"material", 0}}}}}}},
+            {"materials", {{{"emissiveFactor", {1, 1, 1}}}}},
+            {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3},
+                            {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}}}},
+            {"bufferViews", {{{"buffer", 0}, {"byteLength", 36}}}},
+            {"buffers", {{{"uri", uri}, {"byteLength", 36}}}}};
+        const fs::path file = path(name + ".gltf");
+        std::ofstream(file) << doc.dump();
+        return file;
+    };
+    struct Case {
+        const char* name;
+        double scale, offset;
+        const char* message;  // empty: bakes
+    };
+    const Case cases[] = {
+        {"tiny", 1e-12, 0.0, "extent (bounding-box diagonal) is 1.41e-12"},
+        {"huge", 1e12, 0.0, "extent (bounding-box diagonal) is 1.41e+12"},
+        {"embree", 1e18, 0.0, "extent"},
+        {"overflow", 1e20, 0.0, "extent"},
+        {"far", 1.0, 1e13, "coordinate of 1e+13"},
+        {"small", 1e-8, 0.0, ""},
+        {"large", 1e10, 0.0, ""},
+        {"offset", 1.0, 1e6, ""},
+    };
+    const fs::path out = path("out.glb");
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.name);
+        const fs::path scene = write_scene(c.name, c.scale, c.offset);
+        const ProcessResult r = run({"bake", scene.string(), "-o", out.string(), "--eps", "0.5",
+                                     "--vertex-values", "fit", "--quiet"});
+        if (*c.message == '\0') {
+            EXPECT_EQ(r.exit_code, 0) << describe(r);
+            continue;
+        }
+        EXPECT_EQ(r.exit_code, 2) << describe(r);
+        EXPECT_TRUE(contains(r.err, c.message)) << r.err;
+        EXPECT_TRUE(contains(r.err, "supported range")) << r.err;
+        EXPECT_TRUE(contains(r.err, scene.string())) << r.err;
+    }
+    fs::remove(out);
+    const fs::path no_bin = write_scene("no bin", 1.0, 0.0, "missing.bin");
+    const ProcessResult missing_bin = run({"bake", no_bin.string(), "-o", out.string()});
+    EXPECT_EQ(missing_bin.exit_code, 2) << describe(missing_bin);
+    for (const std::string& part : {no_bin.string(), std::string("buffers[0].uri"),
+                                    std::string("\"missing.bin\" not found")})
+        EXPECT_TRUE(contains(missing_bin.err, part)) << missing_bin.err;
+    EXPECT_FALSE(fs::exists(out));
+}
+
 TEST_F(CliBake, NoLightIsBadInputBeforeAnyWork) {
     fs::path scene;
     ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
@@ -415,15 +479,14 @@ TEST_F(CliBake, MissingSceneIsNamed) {
     const fs::path scene = path("no such scene.glb");
     const fs::path out = path("out.glb");
     const ProcessResult r = run({"bake", scene.string(), "-o", out.string()});
-    EXPECT_NE(r.exit_code, 0) << describe(r);
-    EXPECT_LT(r.exit_code, 128) << describe(r);
+    EXPECT_EQ(r.exit_code, 2) << describe(r);  // bad input, as every other kind
     EXPECT_TRUE(contains(r.err, scene.string())) << r.err;
     EXPECT_FALSE(fs::exists(out));
 }
 
 TEST_F(CliBake, CtrlCExits130AndLeavesNoOutput) {
-    // The furnished room's solve takes seconds (about 2.7 s in a release build), so a SIGINT
-    // after 0.3 s lands in it.
+    // The furnished room's solve takes seconds; the SIGINT is sent once the progress shows the
+    // refinement running, so it lands in the solve however fast the machine.
     const fs::path scene = path("room.glb");
     const ProcessResult sampled = run({"sample", "furnished_room", scene.string()});
     ASSERT_EQ(sampled.exit_code, 0) << describe(sampled);
@@ -435,7 +498,7 @@ TEST_F(CliBake, CtrlCExits130AndLeavesNoOutput) {
     const ProcessResult r =
         run_process({cli_.string(), "bake", scene.string(), "-o", out.string(), "--report",
                      report_file.string()},
-                    kTimeout, std::chrono::milliseconds(300));
+                    kTimeout, {.err_contains = "solve/refine"});
     ASSERT_FALSE(r.timed_out) << "clusterbake did not stop after SIGINT";
     const std::string& err = r.err;
     ASSERT_EQ(r.signal, 0) << "killed by a signal, not a clean exit:\n" << err;

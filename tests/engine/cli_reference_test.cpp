@@ -255,8 +255,8 @@ TEST_F(CliReference, SmallSceneEndToEnd) {
 }
 
 TEST_F(CliReference, CtrlCExits130AndLeavesNoOutput) {
-    // 2^30 paths at one probe take minutes; a SIGINT after 0.3 s lands in the tracing, which
-    // polls for cancellation every 64 paths.
+    // 2^30 paths at one probe take minutes; a SIGINT once the tracing's progress shows lands
+    // in it, which polls for cancellation every 64 paths.
     fs::path scene;
     ASSERT_NO_FATAL_FAILURE(small_scene(scene, Vec3f(1.0f)));
     const fs::path probes = write_probes("p.csv", "0,0,0,0,1,0\n");
@@ -264,7 +264,7 @@ TEST_F(CliReference, CtrlCExits130AndLeavesNoOutput) {
     const ProcessResult r =
         run_process({cli_.string(), "reference", scene.string(), "--probes", probes.string(),
                      "--probes-out", out.string(), "--spp", "1073741824"},
-                    kTimeout, std::chrono::milliseconds(300));
+                    kTimeout, {.err_contains = "reference: "});
     ASSERT_FALSE(r.timed_out) << "clusterbake did not stop after SIGINT";
     const std::string& err = r.err;
     ASSERT_EQ(r.signal, 0) << "killed by a signal, not a clean exit:\n" << err;

@@ -35,7 +35,7 @@ bool drain(int fd, std::string& text) {
 }  // namespace
 
 ProcessResult run_process(const std::vector<std::string>& argv, std::chrono::milliseconds timeout,
-                          std::chrono::milliseconds interrupt_after) {
+                          const Interrupt& interrupt) {
     ProcessResult result;
     if (argv.empty()) {
         result.err = "run_process: empty argv";
@@ -104,7 +104,8 @@ ProcessResult run_process(const std::vector<std::string>& argv, std::chrono::mil
     // fills the other pipe's buffer (64 KiB on Linux).
     const auto start = std::chrono::steady_clock::now();
     const auto deadline = start + timeout;
-    bool interrupt_due = !exec_failed && interrupt_after.count() > 0;
+    const bool on_text = !interrupt.err_contains.empty();
+    bool interrupt_due = !exec_failed && (on_text || interrupt.after.count() > 0);
     while (out_pipe[0] >= 0 || err_pipe[0] >= 0) {
         const auto now = std::chrono::steady_clock::now();
         const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now);
@@ -114,9 +115,14 @@ ProcessResult run_process(const std::vector<std::string>& argv, std::chrono::mil
             break;
         }
         long long wait_ms = std::min<long long>(left.count(), 1000);
-        if (interrupt_due) {
+        if (interrupt_due && on_text) {
+            if (result.err.find(interrupt.err_contains) != std::string::npos) {
+                ::kill(pid, SIGINT);
+                interrupt_due = false;
+            }
+        } else if (interrupt_due) {
             const auto until = std::chrono::duration_cast<std::chrono::milliseconds>(
-                start + interrupt_after - now);
+                start + interrupt.after - now);
             if (until.count() <= 0) {
                 ::kill(pid, SIGINT);
                 interrupt_due = false;

@@ -20,12 +20,19 @@ struct ProcessResult {
     std::string err;         // everything the child wrote to stderr
 };
 
+// When to send the child SIGINT (a Ctrl-C test): once its stderr contains `err_contains` (a
+// progress line that shows the work running, so the signal lands in it however fast or slow
+// the machine), or else `after` its start. Neither set: never.
+struct Interrupt {
+    std::string err_contains;
+    std::chrono::milliseconds after{0};
+};
+
 // argv[0] is the program's path (not searched in PATH). Blocks until the child exits or the
 // timeout passes; in the latter case the child and everything it started (it runs in its own
-// process group) are killed, and the child is reaped before returning. A positive
-// `interrupt_after` sends the child SIGINT that long after its start (a Ctrl-C test).
+// process group) are killed, and the child is reaped before returning.
 ProcessResult run_process(const std::vector<std::string>& argv,
                           std::chrono::milliseconds timeout = std::chrono::seconds(60),
-                          std::chrono::milliseconds interrupt_after = std::chrono::milliseconds(0));
+                          const Interrupt& interrupt = {});
 
 }  // namespace clusterbake::testing

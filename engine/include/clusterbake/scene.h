@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "clusterbake/bounds.h"
+#include "clusterbake/status.h"
 #include "clusterbake/vec.h"
 
 namespace clusterbake {
@@ -87,9 +88,21 @@ struct Scene {
     bool has_emission() const;
 
     // Appends one triangle; computes its normal and area. Returns false (and adds nothing) when
-    // the triangle is degenerate: non-finite corners or an area of zero in float.
+    // the triangle is degenerate: non-finite corners or an area of zero or infinity in float.
     bool add_triangle(Vec3f a, Vec3f b, Vec3f c, uint32_t material_index, uint32_t object_index,
                       std::array<uint32_t, 3> source = {0, 0, 0});
 };
+
+// The sizes the engine computes correctly: a bounding-box diagonal within [kMinSceneExtent,
+// kMaxSceneExtent] and every coordinate within +-kMaxSceneCoordinate, in scene units after node
+// transforms. Beyond them float areas and cluster volumes over- or underflow and results drift
+// before anything fails (docs/extreme_scales.md), and Embree refuses rays near 1.8e18.
+constexpr double kMinSceneExtent = 1e-9;
+constexpr double kMaxSceneExtent = 1e11;
+constexpr double kMaxSceneCoordinate = 1e12;
+
+// kInvalidInput, naming the extent and the supported range, when `corners` (the box of the
+// scene's triangle corners, degenerate triangles included) lies outside it; ok for an empty box.
+Status check_scene_extent(const Bounds3f& corners);
 
 }  // namespace clusterbake
