@@ -110,6 +110,9 @@ std::vector<std::array<Vec3f, 3>> radiance_corners(const Scene& scene,
     return corners;
 }
 
+// The share of max_seconds the solve may take when the vertex values are gathered after it.
+constexpr double kSolveShareOfMaxSeconds = 0.5;
+
 RadiositySettings solver_settings(const BakeSettings& s) {
     RadiositySettings out;
     out.eps = s.eps;
@@ -125,7 +128,11 @@ RadiositySettings solver_settings(const BakeSettings& s) {
                               ? RadiositySettings::InitialLinking::kQuadratic
                               : RadiositySettings::InitialLinking::kRootSelfLink;
     if (!s.sharp) out.ignore_sharp_changes();
-    out.max_seconds = s.max_seconds;
+    // Gathered vertex values pay more than refinement does once time is short (the furnished
+    // room's GLB: 11% RMS gathered, 27% fitted), so the refined-mesh solve leaves them half.
+    const bool gathers = s.mesh == BakeSettings::Mesh::kRefined &&
+                         s.vertex_values == BakeSettings::VertexValues::kGather;
+    out.max_seconds = gathers ? kSolveShareOfMaxSeconds * s.max_seconds : s.max_seconds;
     return out;
 }
 
@@ -264,6 +271,9 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     std::vector<std::array<Vec3f, 3>> preview_corners;
     std::optional<RefinedMesh> refined_mesh;
     std::string export_why;
+    // The vertex gathers run inside the export but are reported as their own stage.
+    StageReport gather_stage{"gather", false, 0.0,
+                             "the vertex values are L2-fitted to the leaves (vertex_values: fit)"};
     if (settings.mesh == BakeSettings::Mesh::kRefined) {
         Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, output_element);
         if (!refined) return refined.status();
@@ -284,14 +294,35 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             const FinalGather gather(solver, *solution, visibility->get(), &*sky,
                                      vertex_gather_settings(settings.vertex_rays));
             VertexGatherStats gathered;
-            if (!gather_vertex_values(*solution, output_element, gather, *refined, engine,
-                                      &gathered))
-                return kCancelledStatus;
-            report.vertex_rays = gather.rays();
-            values_why = "vertex values gathered at " + std::to_string(gathered.vertices) +
-                         " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
-                         std::to_string(gather.rays()) + " rays, " +
-                         number_text(seconds_since(gather_start)) + " s)";
+            std::optional<Clock::time_point> deadline;
+            std::vector<RefinedObject> fitted;  // what an anytime bake falls back to
+            if (settings.max_seconds > 0.0) {
+                deadline = solve_start + std::chrono::duration_cast<Clock::duration>(
+                                             std::chrono::duration<double>(settings.max_seconds));
+                fitted = refined->objects;
+            }
+            const GatherEnd end = gather_vertex_values(*solution, output_element, gather,
+                                                       *refined, engine, &gathered, deadline);
+            if (end == GatherEnd::kCancelled) return kCancelledStatus;
+            if (end == GatherEnd::kOutOfTime) {
+                refined->objects = std::move(fitted);
+                values_why = "vertex values L2-fitted: the vertex gathers would have ended after "
+                             "max_seconds";
+                report.warnings.push_back("max_seconds (" + number_text(settings.max_seconds) +
+                                          " s) would run out in the vertex gathers (stopped after " +
+                                          number_text(seconds_since(gather_start)) +
+                                          " s): the vertex values are fitted, not gathered");
+            } else {
+                report.vertex_rays = gather.rays();
+                values_why = "vertex values gathered at " + std::to_string(gathered.vertices) +
+                             " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
+                             std::to_string(gather.rays()) + " rays, " +
+                             number_text(seconds_since(gather_start)) + " s)";
+            }
+            gather_stage = {"gather", end == GatherEnd::kDone, seconds_since(gather_start),
+                            values_why};
+        } else if (out_of_time) {
+            gather_stage.why = values_why;
         }
         // As in original mode: H and B are >= 0 by definition, so where the L2 fit undershoots
         // beside a sharp change the value is clamped to 0 (and counted).
@@ -341,7 +372,10 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             preview_scene = scene;
         }
     }
-    stages.push_back({"export", true, seconds_since(start),
+    if (settings.mesh == BakeSettings::Mesh::kOriginal)
+        gather_stage.why = "mesh original: its vertex values are L2-fitted";
+    stages.push_back(gather_stage);
+    stages.push_back({"export", true, seconds_since(start) - gather_stage.seconds,
                       export_why + "; COLOR_0 (" + (radiance ? "radiance" : "lighting") +
                           ") and _IRRADIANCE"});
     if (cancelled()) return kCancelledStatus;

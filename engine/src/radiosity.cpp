@@ -57,6 +57,10 @@ constexpr float kContactReach = 2.0f;
 // costs 0.04-0.05 s (re-examining, packing and solving) for nothing the probes can see.
 constexpr double kNegligibleSplits = 1e-3;
 
+// The cost of preparing and solving one link, for max_seconds before a first solve has measured
+// it: about 1.5 us on the 2-core test machine (furnished room: 0.6 s for 391k links).
+constexpr double kPriorSecondsPerSolvedLink = 1.5e-6;
+
 // Light that a receiving cluster passes down to its surfaces: an intensity (W/sr) leaving a
 // point. Each surface below weighs it by its own cosine and distance.
 struct PendingLight {
@@ -150,6 +154,7 @@ public:
             round_ = round;
             level_ = 0;
             if (progress_) progress_->report("refine", double(round) / settings_.max_refine_rounds);
+            links_kept_ = 0;
             size_t refined = round > 0 ? refine_all() : settings_.start ? 0 : initial_links(root);
             if (round > 0 && !out_of_time()) refined += refine_direct_light();
             if (cancelled_) return Status(StatusCode::kCancelled, "radiosity refinement cancelled");
@@ -158,10 +163,14 @@ public:
                 if (Status s = settings_.visibility->status(); !s) return s;
             }
             if (round > 0 && refined == 0) break;
+            const auto solve_start = Clock::now();
             if (Status s = prepare_leaves(); !s) return s;
             sweep_links_.build(elements_, links_);
             normalise();
             if (Status s = solve(); !s) return s;
+            seconds_per_solved_link_ =
+                std::chrono::duration<double>(Clock::now() - solve_start).count() /
+                double(std::max<size_t>(link_count(), 1));
             if (out_of_time()) break;
             // A round that split only a handful of links moved the solution too little for the
             // next to find more (kNegligibleSplits).
@@ -206,11 +215,16 @@ private:
         links_.assign(n, {});
     }
 
+    // Whether refinement must stop now for the bake to end within max_seconds: the time spent,
+    // plus the evaluation of the pairs queued so far, plus the round's closing solve of the links
+    // they and the kept links make, each at the rate this solve has measured.
     bool out_of_time() {
-        if (settings_.max_seconds <= 0.0) return false;
-        if (!cut_short_ &&
-            std::chrono::duration<double>(Clock::now() - start_).count() > settings_.max_seconds)
-            cut_short_ = true;
+        if (settings_.max_seconds <= 0.0 || cut_short_) return cut_short_;
+        const double spent = std::chrono::duration<double>(Clock::now() - start_).count();
+        const double evaluation = double(queued_pairs_) * seconds_per_pair_;
+        const double closing_solve =
+            double(links_kept_ + queued_pairs_) * seconds_per_solved_link_;
+        if (spent + evaluation + closing_solve > settings_.max_seconds) cut_short_ = true;
         return cut_short_;
     }
 
@@ -413,6 +427,7 @@ private:
     void evaluate(const std::vector<ElementPair>& pairs, std::vector<std::optional<Link>>& links,
                   std::vector<uint8_t>& wanted, double progress_from, double progress_to) {
         constexpr size_t kPairsPerBatch = 64;
+        const auto evaluation_start = Clock::now();
         links.assign(pairs.size(), std::nullopt);
         wanted.assign(pairs.size(), 0);
         std::atomic<uint64_t> segments{0};
@@ -451,6 +466,10 @@ private:
                           });
         stats_.shadow_rays += segments;
         if (cancelled) cancelled_ = true;
+        queued_pairs_ = 0;
+        pairs_evaluated_ += pairs.size();
+        evaluation_seconds_ += std::chrono::duration<double>(Clock::now() - evaluation_start).count();
+        seconds_per_pair_ = evaluation_seconds_ / double(std::max<size_t>(pairs_evaluated_, 1));
     }
 
     // Refinement can run for seconds: polls for cancellation and the time limit every few
@@ -526,7 +545,10 @@ private:
             // A link whose samples all missed may still carry light (its upper bound says how
             // much): it is kept, carrying nothing, so that a later round, with the scene lit
             // and the threshold lower, can refine it. Dropping it would lose that light for good.
-            if (link.coefficient > 0.0f || link.t_upper > 0.0f) links_[r].push_back(link);
+            if (link.coefficient > 0.0f || link.t_upper > 0.0f) {
+                links_[r].push_back(link);
+                ++links_kept_;
+            }
             return 0;
         }
         // Split the larger side (by area), if it can be split.
@@ -539,6 +561,7 @@ private:
             const uint32_t c = elements_.child(side, k);
             split += split_receiver ? enqueue(c, s, pairs) : enqueue(r, c, pairs);
         }
+        queued_pairs_ = pairs.size();
         return split;
     }
 
@@ -573,6 +596,7 @@ private:
                                   kept[r] = uint32_t(stays - list.begin());
                               }
                           });
+        for (const uint32_t k : kept) links_kept_ += k;
         size_t split = 0;
         std::vector<ElementPair> pairs;
         std::vector<Link> candidates;
@@ -991,6 +1015,14 @@ private:
     int round_ = 0;       // the current refine <-> solve round
     int level_ = 0;       // link levels evaluated in this round (for progress)
     size_t links_examined_ = 0;
+    // What out_of_time() projects from: this round's kept links and queued pairs, and the rates
+    // measured so far (before the first solve, a prior for its cost per link).
+    size_t links_kept_ = 0;
+    size_t queued_pairs_ = 0;
+    size_t pairs_evaluated_ = 0;
+    double evaluation_seconds_ = 0.0;
+    double seconds_per_pair_ = 0.0;
+    double seconds_per_solved_link_ = kPriorSecondsPerSolvedLink;
     bool cancelled_ = false;
     bool cut_short_ = false;
     bool has_solved_ = false;

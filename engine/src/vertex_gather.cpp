@@ -80,13 +80,16 @@ FinalGatherSettings vertex_gather_settings(int rays) {
     return s;
 }
 
-bool gather_vertex_values(const RadiositySolution& solution,
-                          std::span<const uint32_t> output_element, const FinalGather& gather,
-                          RefinedMesh& mesh, const Progress* progress,
-                          VertexGatherStats* stats) {
+GatherEnd gather_vertex_values(const RadiositySolution& solution,
+                               std::span<const uint32_t> output_element, const FinalGather& gather,
+                               RefinedMesh& mesh, const Progress* progress,
+                               VertexGatherStats* stats,
+                               std::optional<std::chrono::steady_clock::time_point> deadline) {
+    using Clock = std::chrono::steady_clock;
     const Scene& solver = solution.elements.scene();
+    const Clock::time_point start = Clock::now();
     std::atomic<size_t> gathers{0}, done{0};
-    std::atomic<bool> stop{false};
+    std::atomic<bool> stop{false}, out_of_time{false};
     size_t vertices = 0, total = 0;
     for (const RefinedObject& r : mesh.objects)
         if (!r.irradiance.empty()) total += r.vertices.size();
@@ -152,6 +155,11 @@ bool gather_vertex_values(const RadiositySolution& solution,
             }
             const size_t finished = done.fetch_add(range.size()) + range.size();
             if (progress) progress->report("gather", double(finished) / double(total));
+            if (deadline && finished < total &&
+                start + (Clock::now() - start) * (double(total) / double(finished)) > *deadline) {
+                out_of_time = true;
+                stop = true;
+            }
         });
         vertices += r.vertices.size();
     }
@@ -159,7 +167,8 @@ bool gather_vertex_values(const RadiositySolution& solution,
         stats->vertices = vertices;
         stats->gathers = gathers.load();
     }
-    return !stop;
+    if (out_of_time) return GatherEnd::kOutOfTime;
+    return stop ? GatherEnd::kCancelled : GatherEnd::kDone;
 }
 
 }  // namespace clusterbake

@@ -301,7 +301,8 @@ Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, dou
     Bake out;
     out.report = std::move(result->report);
     out.seconds = stage_seconds(out.report, {"build", "visibility", "solve", "probes"});
-    out.baked_seconds = stage_seconds(out.report, {"build", "visibility", "solve", "export"});
+    out.baked_seconds =
+        stage_seconds(out.report, {"build", "visibility", "solve", "gather", "export"});
     out.probe_values = std::move(result->probe_irradiance);
     out.baked_values = std::move(result->probe_irradiance_output);
     return out;

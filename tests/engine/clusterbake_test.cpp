@@ -308,6 +308,41 @@ TEST(BakeApi, AnAnytimeBakeOutOfTimeFitsItsVertexValues) {
     EXPECT_TRUE(warned);
 }
 
+TEST(BakeApi, AnAnytimeBakeEndsWithinItsMaxSeconds) {
+    // The refinement stops when the pairs queued and the closing solve, at the rates measured so
+    // far, would end after the solve's share; the gathers stop (and the values are fitted) as
+    // soon as their rate says they would end after max_seconds. So the bake ends within 10% of
+    // max_seconds plus the export, whose time the report states. Unlimited, this building bakes
+    // for about a minute in a release build.
+    const ImportedScene scene = import_generated(make_architectural_scene(20'000, 3));
+    Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr);
+    ASSERT_TRUE(hierarchy);
+#ifdef CLUSTERBAKE_SANITIZED
+    constexpr double kMaxSeconds = 20.0;
+#else
+    constexpr double kMaxSeconds = 4.0;
+#endif
+    for (const BakeSettings::VertexValues values :
+         {BakeSettings::VertexValues::kGather, BakeSettings::VertexValues::kFit}) {
+        BakeSettings settings;
+        settings.max_seconds = kMaxSeconds;
+        settings.vertex_values = values;
+        const auto start = std::chrono::steady_clock::now();
+        Expected<BakeResult> r = bake(scene, **hierarchy, Lighting{}, settings);
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        ASSERT_TRUE(r) << r.status().to_string();
+        EXPECT_TRUE(r->report.cut_short) << "the limit did not bind";
+        double export_seconds = -1.0;
+        for (const StageReport& stage : r->report.stages)
+            if (stage.name == "export") export_seconds = stage.seconds;
+        ASSERT_GE(export_seconds, 0.0) << "no export stage in the report";
+        EXPECT_LT(seconds, 1.1 * kMaxSeconds + export_seconds)
+            << "export " << export_seconds << " s, vertex values "
+            << (values == BakeSettings::VertexValues::kGather ? "gathered" : "fitted");
+    }
+}
+
 TEST(BakeApi, ImportRefusesAnEmptySceneAndKeepsTheBytes) {
     ImportSettings settings;
     settings.name = "upload";

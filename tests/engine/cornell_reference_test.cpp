@@ -110,7 +110,8 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     ASSERT_TRUE(refined) << refined.status().to_string();
     const FinalGather vertex_gather(s->solved->scene, solution, s->solved->visibility.get(),
                                     nullptr, vertex_gather_settings(BakeSettings{}.vertex_rays));
-    ASSERT_TRUE(gather_vertex_values(solution, roots, vertex_gather, *refined, nullptr));
+    ASSERT_EQ(gather_vertex_values(solution, roots, vertex_gather, *refined, nullptr),
+              GatherEnd::kDone);
     const ProbeResults baked = evaluate_probes_on_refined_mesh(s->solved->scene, s->solved->tree,
                                                                solution, *refined, probes);
     const ProbeErrorStats b = probe_errors(baked.irradiance, *reference);

@@ -40,7 +40,8 @@ RefinedMesh gathered_mesh(const testing::SolvedScene& s, const std::vector<uint3
     Expected<RefinedMesh> mesh = build_refined_mesh(s.scene, *s.solution, roots);
     EXPECT_TRUE(mesh) << mesh.status().to_string();
     const FinalGather gather(s.scene, *s.solution, s.visibility.get(), nullptr);
-    EXPECT_TRUE(gather_vertex_values(*s.solution, roots, gather, *mesh, nullptr, stats));
+    EXPECT_EQ(gather_vertex_values(*s.solution, roots, gather, *mesh, nullptr, stats),
+              GatherEnd::kDone);
     return std::move(*mesh);
 }
 
@@ -101,7 +102,8 @@ TEST(VertexGather, ACancelStopsIt) {
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
     Progress progress;
     progress.cancel();
-    EXPECT_FALSE(gather_vertex_values(*s->solution, roots, gather, *mesh, &progress));
+    EXPECT_EQ(gather_vertex_values(*s->solution, roots, gather, *mesh, &progress),
+              GatherEnd::kCancelled);
     EXPECT_EQ(gather.rays(), 0u);
 }
 

@@ -129,7 +129,7 @@ private:
 
 struct StageReport {
     std::string name;   // import, two_sided, load, build, visibility, solve, direct_light,
-                        // export, probes, preview
+                        // gather, export, probes, preview
     bool ran = false;
     double seconds = 0.0;
     std::string why;    // why it ran or not, for the reader of the report

@@ -21,8 +21,10 @@
 // Each vertex is seeded by (object, vertex), so the values are the same for any thread count.
 #pragma once
 
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <span>
 
 #include "clusterbake/final_gather.h"
@@ -43,16 +45,20 @@ struct VertexGatherStats {
     size_t gathers = 0;   // point gathers (a vertex on several planes takes one per plane)
 };
 
+enum class GatherEnd { kDone, kCancelled, kOutOfTime };
+
 // Replaces each object's irradiance (and radiosity, when the object has it) with values
 // gathered at its vertices. `output_element`: per input triangle, the element of `solution`
 // whose subtree covers it (as build_refined_mesh took it); normals and materials are those of
 // the solved scene (solution.elements.scene(), with its twins).
 // `progress` (may be null) hears "gather" with the fraction of the vertices done, and is polled
-// for a cancel between batches; cancelled, this returns false and the mesh is partly gathered
+// for a cancel between batches. With a `deadline`, the gathers stop as soon as the rate measured
+// so far says they would end after it (kOutOfTime). Unless kDone, the mesh is partly gathered
 // (not to be used).
-bool gather_vertex_values(const RadiositySolution& solution,
-                          std::span<const uint32_t> output_element, const FinalGather& gather,
-                          RefinedMesh& mesh, const Progress* progress,
-                          VertexGatherStats* stats = nullptr);
+GatherEnd gather_vertex_values(
+    const RadiositySolution& solution, std::span<const uint32_t> output_element,
+    const FinalGather& gather, RefinedMesh& mesh, const Progress* progress,
+    VertexGatherStats* stats = nullptr,
+    std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt);
 
 }  // namespace clusterbake
