@@ -8,7 +8,6 @@
 // neither exists. Every test works in its own temporary directory whose name contains a space.
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -17,6 +16,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -150,10 +150,12 @@ std::vector<fs::path> shared_scenes(const fs::path& root) {
     return scenes;
 }
 
-// Every shared scene bakes (sky 1,1,1; the Cornell box with its light instead), eps 0.05.
-// COARSER EPS: at eps 0.05 the gas station and the tea set took far more than 60 s in a release
-// build (minutes, on a loaded 2-core machine), so they bake at eps 0.2 (kCoarse). Times are
-// printed per scene.
+// Every shared scene bakes (sky 1,1,1; the Cornell box with its light instead), eps 0.05, to
+// finite, non-negative values of a plausible mean. COARSER EPS: at eps 0.05 the gas station and
+// the tea set took far more than 60 s in a release build (minutes, on a loaded 2-core machine),
+// so they bake at eps 0.2; the two largest (the gas station, 99k triangles, and the subpass
+// opaque scene, 19k, both sky-lit) at eps 0.5 as anytime bakes of 15 s. Times are printed per
+// scene.
 TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
 #ifdef CLUSTERBAKE_SANITIZED
     GTEST_SKIP() << "whole-scene bakes run in the release build only (10x slower here)";
@@ -170,17 +172,14 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
         const bool coarse = file.find("GasStation") != std::string::npos ||
                             file.find("tea_set") != std::string::npos ||
                             file.find("subpass_scene_opaque") != std::string::npos;
-        // Two big scenes take minutes even at eps 0.2 (the subpass opaque scene, 19k triangles
-        // under the sky: 172 s at eps 0.05, 70 s at 0.3, before refinement ran in parallel):
-        // only when asked for. The tea set (touching and nested objects) bakes at eps 0.2 in
-        // 44 s (release build, 2 cores), so it always runs.
+        // Two big scenes take minutes even at eps 0.2 (the subpass opaque scene: 70 s at eps
+        // 0.3, before refinement ran in parallel); cut short at 15 s, they still show that an
+        // anytime bake of a real scene is sound. The tea set (touching and nested objects)
+        // bakes at eps 0.2 in 44 s (release build, 2 cores).
         const bool slow = coarse && file.find("tea_set") == std::string::npos;
-        if (slow && !std::getenv("CLUSTERBAKE_SLOW_TESTS")) {
-            std::printf("  %s: skipped (set CLUSTERBAKE_SLOW_TESTS=1 to bake it)\n", file.c_str());
-            continue;
-        }
-        std::vector<std::string> args{"bake", scene.string(), "-o", path(out).string(),
-                                      "--eps", coarse ? "0.2" : "0.05", "--quiet"};
+        std::vector<std::string> args{"bake", scene.string(), "-o", path(out).string(), "--eps",
+                                      slow ? "0.5" : coarse ? "0.2" : "0.05", "--quiet"};
+        if (slow) args.insert(args.end(), {"--max-seconds", "15"});
         // The tea set's vertex gathers under the sky took 126 s of its 130 (its fit 44 s in
         // all): the big scenes check the solve and the export with fitted values.
         if (coarse) args.insert(args.end(), {"--vertex-values", "fit"});
@@ -202,6 +201,7 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
 
         const tinygltf::Model model = testing::parse_glb(read_bytes(path(out)));
         size_t irradiance_values = 0, bad_irradiance = 0, bad_color = 0;
+        double irradiance_sum = 0.0;
         for (const tinygltf::Mesh& mesh : model.meshes) {
             for (const tinygltf::Primitive& p : mesh.primitives) {
                 const auto irr = p.attributes.find("_IRRADIANCE");
@@ -212,7 +212,10 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
                     const std::vector<float> values = read_floats(model, irr->second, components);
                     EXPECT_FALSE(values.empty()) << "_IRRADIANCE of mesh '" << mesh.name << "'";
                     irradiance_values += values.size();
-                    for (float v : values) bad_irradiance += !(std::isfinite(v) && v >= 0.0f);
+                    for (float v : values) {
+                        bad_irradiance += !(std::isfinite(v) && v >= 0.0f);
+                        irradiance_sum += v;
+                    }
                 }
                 const auto color = p.attributes.find("COLOR_0");
                 if (color != p.attributes.end()) {
@@ -225,6 +228,14 @@ TEST_F(CliBakeDeterminism, EverySharedSceneBakesFiniteNonNegative) {
         }
         EXPECT_GT(irradiance_values, 0u);
         EXPECT_EQ(bad_irradiance, 0u) << "non-finite or negative _IRRADIANCE values";
+        // A sky of radiance 1 gives an open surface facing up H = pi; interreflection may add to
+        // it, but not double it on average, and no sky-lit scene here is nearly dark (measured
+        // means 0.5-0.8, gas station and subpass). The Cornell lamp (Le 17 at most) bounds
+        // its box likewise.
+        const double mean = irradiance_sum / double(std::max<size_t>(irradiance_values, 1));
+        const double brightest = cornell ? 17.0 : 1.0;
+        EXPECT_GT(mean, 0.05 * brightest) << "mean _IRRADIANCE channel";
+        EXPECT_LT(mean, 2.0 * std::numbers::pi * brightest) << "mean _IRRADIANCE channel";
         EXPECT_EQ(bad_color, 0u) << "COLOR_0 values outside [0, 1]";
     }
 }

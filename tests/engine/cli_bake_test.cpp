@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <string>
 #include <vector>
@@ -339,30 +340,32 @@ TEST_F(CliBake, BufferUrisOutsideTheScenesFolderAreRefused) {
     EXPECT_EQ(still.exit_code, 2) << describe(still);
 }
 
+// One emitting triangle in a .gltf beside its .bin, for the bad-input rows below; `edit` changes
+// the document first.
+fs::path write_triangle_scene(const fs::path& dir, const std::string& name,
+                              const std::function<void(json&)>& edit = {}) {
+    const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    std::ofstream(dir / "tri.bin", std::ios::binary)
+        .write(reinterpret_cast<const char*>(corners), 36);
+    json doc = {
+        {"asset", {{"version", "2.0"}}}, {"scene", 0}, {"scenes", {{{"nodes", {0}}}}},
+        {"nodes", {{{"mesh", 0}}}},
+        {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"material", 0}}}}}}},
+        {"materials", {{{"emissiveFactor", {1, 1, 1}}}}},
+        {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3},
+                        {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}}}},
+        {"bufferViews", {{{"buffer", 0}, {"byteLength", 36}}}},
+        {"buffers", {{{"uri", "tri.bin"}, {"byteLength", 36}}}}};
+    if (edit) edit(doc);
+    const fs::path file = dir / (name + ".gltf");
+    std::ofstream(file) << doc.dump();
+    return file;
+}
+
 // A scene beyond the scales the engine computes correctly (scene.h: kMinSceneExtent,
 // kMaxSceneExtent, kMaxSceneCoordinate) is bad input that names its extent and the range;
-// before, 1e18 aborted in Embree, 1e19 baked 67% too bright and 1e20 hung. A missing buffer
-// file is bad input too, naming the scene and the field.
-TEST_F(CliBake, ExtremeScalesAndMissingFilesAreBadInputThatSaysWhy) {
-    const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-    std::ofstream(path("tri.bin"), std::ios::binary)
-        .write(reinterpret_cast<const char*>(corners), 36);
-    auto write_scene = [&](const std::string& name, double scale, double offset,
-                           const std::string& uri = "tri.bin") {
-        const json doc = {
-            {"asset", {{"version", "2.0"}}}, {"scene", 0}, {"scenes", {{{"nodes", {0}}}}},
-            {"nodes", {{{"mesh", 0}, {"scale", {scale, scale, scale}},
-                        {"translation", {offset, 0.0, 0.0}}}}},
-            {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"material", 0}}}}}}},
-            {"materials", {{{"emissiveFactor", {1, 1, 1}}}}},
-            {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3},
-                            {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}}}},
-            {"bufferViews", {{{"buffer", 0}, {"byteLength", 36}}}},
-            {"buffers", {{{"uri", uri}, {"byteLength", 36}}}}};
-        const fs::path file = path(name + ".gltf");
-        std::ofstream(file) << doc.dump();
-        return file;
-    };
+// before, 1e18 aborted in Embree, 1e19 baked 67% too bright and 1e20 hung.
+TEST_F(CliBake, ExtremeScalesAreBadInputNamingTheExtent) {
     struct Case {
         const char* name;
         double scale, offset;
@@ -381,7 +384,10 @@ TEST_F(CliBake, ExtremeScalesAndMissingFilesAreBadInputThatSaysWhy) {
     const fs::path out = path("out.glb");
     for (const Case& c : cases) {
         SCOPED_TRACE(c.name);
-        const fs::path scene = write_scene(c.name, c.scale, c.offset);
+        const fs::path scene = write_triangle_scene(dir_, c.name, [&](json& doc) {
+            doc["nodes"][0]["scale"] = {c.scale, c.scale, c.scale};
+            doc["nodes"][0]["translation"] = {c.offset, 0.0, 0.0};
+        });
         const ProcessResult r = run({"bake", scene.string(), "-o", out.string(), "--eps", "0.5",
                                      "--vertex-values", "fit", "--quiet"});
         if (*c.message == '\0') {
@@ -393,14 +399,76 @@ TEST_F(CliBake, ExtremeScalesAndMissingFilesAreBadInputThatSaysWhy) {
         EXPECT_TRUE(contains(r.err, "supported range")) << r.err;
         EXPECT_TRUE(contains(r.err, scene.string())) << r.err;
     }
-    fs::remove(out);
-    const fs::path no_bin = write_scene("no bin", 1.0, 0.0, "missing.bin");
-    const ProcessResult missing_bin = run({"bake", no_bin.string(), "-o", out.string()});
-    EXPECT_EQ(missing_bin.exit_code, 2) << describe(missing_bin);
-    for (const std::string& part : {no_bin.string(), std::string("buffers[0].uri"),
-                                    std::string("\"missing.bin\" not found")})
-        EXPECT_TRUE(contains(missing_bin.err, part)) << missing_bin.err;
-    EXPECT_FALSE(fs::exists(out));
+}
+
+// Missing files and colour factors no float holds are bad input (exit 2) naming the scene and
+// the glTF field; factors outside glTF's [0, 1] bake, with a located warning in the report.
+TEST_F(CliBake, BadFilesAndFactorsNameTheSceneAndTheField) {
+    struct Case {
+        const char* name;
+        std::function<void(json&)> edit;
+        std::vector<const char*> message;
+    };
+    const Case refused[] = {
+        {"no bin", [](json& d) { d["buffers"][0]["uri"] = "missing.bin"; },
+         {"buffers[0].uri", "\"missing.bin\" not found"}},
+        {"no image",
+         [](json& d) {
+             d["images"] = {{{"uri", "missing.png"}}};
+             d["textures"] = {{{"source", 0}}};
+             d["materials"][0]["pbrMetallicRoughness"] = {{"baseColorTexture", {{"index", 0}}}};
+         },
+         {"images[0].uri", "\"missing.png\" cannot be read"}},
+        {"huge emission", [](json& d) { d["materials"][0]["emissiveFactor"] = {1e39, 1, 1}; },
+         {"materials[0].emissiveFactor[0]", "does not fit a float"}},
+    };
+    const fs::path out = path("out.glb");
+    for (const Case& c : refused) {
+        SCOPED_TRACE(c.name);
+        const fs::path scene = write_triangle_scene(dir_, c.name, c.edit);
+        const ProcessResult r = run({"bake", scene.string(), "-o", out.string()});
+        EXPECT_EQ(r.exit_code, 2) << describe(r);
+        EXPECT_TRUE(contains(r.err, scene.string())) << r.err;
+        for (const char* part : c.message) EXPECT_TRUE(contains(r.err, part)) << r.err;
+        EXPECT_FALSE(fs::exists(out));
+    }
+    const fs::path bright = write_triangle_scene(dir_, "bright", [](json& d) {
+        d["materials"][0]["pbrMetallicRoughness"] = {{"baseColorFactor", {5, 1, 1, 1}}};
+        d["materials"][0]["emissiveFactor"] = {1, -1, 1};
+    });
+    const fs::path report = path("report.json");
+    const ProcessResult r = run({"bake", bright.string(), "-o", out.string(), "--report",
+                                 report.string(), "--vertex-values", "fit", "--quiet"});
+    ASSERT_EQ(r.exit_code, 0) << describe(r);
+    const std::string warnings = load_json(report)["warnings"].dump();
+    EXPECT_TRUE(contains(warnings, "materials[0].pbrMetallicRoughness.baseColorFactor")) << warnings;
+    EXPECT_TRUE(contains(warnings, "materials[0].emissiveFactor")) << warnings;
+}
+
+// --max-seconds bounds the bake to within 10% plus the export, which the report states (before,
+// the furnished room overran 2 s, 5 s and 10 s limits by 1.3-1.6x).
+TEST_F(CliBake, MaxSecondsIsKeptWithinTenPercentPlusTheExport) {
+    const fs::path scene = path("room.glb");
+    const ProcessResult sampled = run({"sample", "furnished_room", scene.string()});
+    ASSERT_EQ(sampled.exit_code, 0) << describe(sampled);
+    constexpr double kMaxSeconds = 3.0;  // the default eps takes tens of seconds here
+    const fs::path report_file = path("report.json");
+    const auto start = std::chrono::steady_clock::now();
+    const ProcessResult r = run({"bake", scene.string(), "-o", path("out.glb").string(),
+                                 "--max-seconds", "3", "--report", report_file.string(),
+                                 "--quiet"});
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ASSERT_EQ(r.exit_code, 0) << describe(r);
+    const json report = load_json(report_file);
+    EXPECT_TRUE(report.value("cut_short", false)) << "the limit did not bind";
+    const json* exported = find_stage(report, "export");
+    ASSERT_NE(exported, nullptr);
+    const double export_seconds = exported->value("seconds", -1.0);
+    const double bound = 1.1 * kMaxSeconds + export_seconds;
+    EXPECT_LT(report.value("seconds", 1e9), bound) << report["stages"].dump();
+    // The process also reads the scene and builds its hierarchy (0.1 s here) before the bake.
+    EXPECT_LT(wall, bound + 1.0);
 }
 
 TEST_F(CliBake, NoLightIsBadInputBeforeAnyWork) {
