@@ -46,12 +46,30 @@ endif()
 # Public: engine/include (the bake API, clusterbake.h, and the plain types it uses), all that
 # the server may include. Internal: engine/internal (one header per concept of the engine), for
 # the engine's own tool, the diagnostics, tests and benchmarks, through clusterbake_internal.
+# The engine's file formats, a library of their own: glTF import and validation, the export
+# (with the refined mesh it writes) and the hierarchy file, without the solver or Embree. The
+# fuzzers link only this, so their build compiles half the engine.
+set(CLUSTERBAKE_FORMAT_NAMES atomic_write check cluster_cache element_hierarchy glb_container
+  gltf_export gltf_export_accessors gltf_export_attributes gltf_export_buffers gltf_export_checks
+  gltf_export_document gltf_export_materials gltf_export_refined gltf_import gltf_validate hash
+  log read_file refined_mesh scene vertex_fit)
+set(CLUSTERBAKE_FORMAT_SOURCES ${CLUSTERBAKE_FORMAT_NAMES})
+list(TRANSFORM CLUSTERBAKE_FORMAT_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/engine/src/)
+list(TRANSFORM CLUSTERBAKE_FORMAT_SOURCES APPEND .cpp)
+add_library(clusterbake_formats STATIC ${CLUSTERBAKE_FORMAT_SOURCES})
+target_include_directories(clusterbake_formats PUBLIC ${PROJECT_SOURCE_DIR}/engine/include
+  PRIVATE ${PROJECT_SOURCE_DIR}/engine/internal ${PROJECT_SOURCE_DIR}/engine/src ${STB_INCLUDE_DIR})
+target_link_libraries(clusterbake_formats
+  PUBLIC clusterbake_flags TBB::tbb
+  PRIVATE TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads)
+
 file(GLOB CLUSTERBAKE_ENGINE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/engine/src/*.cpp)
+list(REMOVE_ITEM CLUSTERBAKE_ENGINE_SOURCES ${CLUSTERBAKE_FORMAT_SOURCES})
 add_library(clusterbake_engine STATIC ${CLUSTERBAKE_ENGINE_SOURCES})
 target_include_directories(clusterbake_engine PUBLIC ${PROJECT_SOURCE_DIR}/engine/include
   PRIVATE ${PROJECT_SOURCE_DIR}/engine/internal ${PROJECT_SOURCE_DIR}/engine/src ${STB_INCLUDE_DIR})
 target_link_libraries(clusterbake_engine
-  PUBLIC clusterbake_flags TBB::tbb
+  PUBLIC clusterbake_formats clusterbake_flags TBB::tbb
   PRIVATE embree TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads
   OpenEXR::OpenEXR)
 
@@ -140,6 +158,7 @@ if(CLUSTERBAKE_FUZZ)
     add_executable(${name} ${source})
     target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
     target_link_options(${name} PRIVATE -fsanitize=fuzzer)
-    target_link_libraries(${name} PRIVATE clusterbake_internal)
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/engine/internal)
+    target_link_libraries(${name} PRIVATE clusterbake_formats)
   endforeach()
 endif()
