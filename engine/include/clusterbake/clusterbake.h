@@ -193,7 +193,10 @@ struct BakeSettings {
     Output output = Output::kLighting;  // "output": "lighting" (H / pi) | "radiance" (B / pi)
     double exposure = 1.0;     // "exposure" (0, 1e30]: multiplier on COLOR_0 before clamping
     unsigned threads = 0;      // "threads" [0, 1024]: worker threads, 0 = all
-    double max_seconds = 0.0;  // "max_seconds" [0, 1e9]: stop refining after this; 0 = never
+    // "max_seconds" [0, 1e9]: an anytime bake ends within this (from the solve's start) plus
+    // the export: refinement stops early enough to finish the solve, in half of it when vertex
+    // values are gathered, and gathers that would end late give way to fitted values. 0 = never.
+    double max_seconds = 0.0;
     bool unlit = true;         // "unlit": give baked materials KHR_materials_unlit
     bool preview = false;      // "preview": render a PNG of the baked scene
     bool preview_exr = false;  // "preview_exr": and a linear EXR of the same view
