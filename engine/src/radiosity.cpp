@@ -58,8 +58,9 @@ constexpr float kContactReach = 2.0f;
 constexpr double kNegligibleSplits = 1e-3;
 
 // The cost of preparing and solving one link, for max_seconds before a first solve has measured
-// it: about 1.5 us on the 2-core test machine (furnished room: 0.6 s for 391k links).
-constexpr double kPriorSecondsPerSolvedLink = 1.5e-6;
+// it. On the 2-core test machine 1.5 us idle (furnished room: 0.6 s for 391k links) and 2.5 us
+// under load; the prior takes the slower, so that a first round cut short still ends in time.
+constexpr double kPriorSecondsPerSolvedLink = 3e-6;
 
 // Light that a receiving cluster passes down to its surfaces: an intensity (W/sr) leaving a
 // point. Each surface below weighs it by its own cosine and distance.

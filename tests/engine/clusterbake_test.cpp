@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -337,6 +338,9 @@ TEST(BakeApi, AnAnytimeBakeEndsWithinItsMaxSeconds) {
         for (const StageReport& stage : r->report.stages)
             if (stage.name == "export") export_seconds = stage.seconds;
         ASSERT_GE(export_seconds, 0.0) << "no export stage in the report";
+        std::printf("  vertex values %s: %.2f s for max_seconds %.0f (export %.2f s)\n",
+                    values == BakeSettings::VertexValues::kGather ? "gathered" : "fitted", seconds,
+                    kMaxSeconds, export_seconds);
         EXPECT_LT(seconds, 1.1 * kMaxSeconds + export_seconds)
             << "export " << export_seconds << " s, vertex values "
             << (values == BakeSettings::VertexValues::kGather ? "gathered" : "fitted");

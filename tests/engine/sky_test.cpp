@@ -135,7 +135,7 @@ TEST_F(SkyExr, LoadsTheTexelsInOrder) {
 TEST_F(SkyExr, Errors) {
     Expected<Sky> missing = Sky::load_exr((dir_ / "no such sky.exr").string());
     ASSERT_FALSE(missing);
-    EXPECT_EQ(missing.status().code(), StatusCode::kIoError);
+    EXPECT_EQ(missing.status().code(), StatusCode::kInvalidInput);  // the caller's bad input
     EXPECT_NE(missing.status().message().find("no such sky.exr"), std::string::npos);
 
     const std::string text = (dir_ / "not an exr.exr").string();
