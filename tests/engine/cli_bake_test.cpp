@@ -278,6 +278,28 @@ TEST_F(CliBake, BadOutputPathsFailBeforeAnyWork) {
     EXPECT_EQ(read_text(scene), before) << "the input was changed";
 }
 
+// One emitting triangle in a .gltf beside its .bin, for the bad-input rows below; `edit` changes
+// the document first.
+fs::path write_triangle_scene(const fs::path& dir, const std::string& name,
+                              const std::function<void(json&)>& edit = {}) {
+    const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    std::ofstream(dir / "tri.bin", std::ios::binary)
+        .write(reinterpret_cast<const char*>(corners), 36);
+    json doc = {
+        {"asset", {{"version", "2.0"}}}, {"scene", 0}, {"scenes", {{{"nodes", {0}}}}},
+        {"nodes", {{{"mesh", 0}}}},
+        {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"material", 0}}}}}}},
+        {"materials", {{{"emissiveFactor", {1, 1, 1}}}}},
+        {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3},
+                        {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}}}},
+        {"bufferViews", {{{"buffer", 0}, {"byteLength", 36}}}},
+        {"buffers", {{{"uri", "tri.bin"}, {"byteLength", 36}}}}};
+    if (edit) edit(doc);
+    const fs::path file = dir / (name + ".gltf");
+    std::ofstream(file) << doc.dump();
+    return file;
+}
+
 // A .gltf's buffer URIs stay inside its folder: "../" (also percent-encoded, also through a
 // symbolic link) is refused unless --allow-external-uris; absolute paths and file: URIs always,
 // as absolute. Each refusal is bad input (exit 2), names the scene and the field, and happens
@@ -286,22 +308,12 @@ TEST_F(CliBake, BufferUrisOutsideTheScenesFolderAreRefused) {
     const fs::path scene_dir = path("scene");
     fs::create_directories(scene_dir);
     const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-    for (const fs::path& bin : {scene_dir / "tri.bin", path("outside.bin")})
-        std::ofstream(bin, std::ios::binary).write(reinterpret_cast<const char*>(corners), 36);
+    std::ofstream(path("outside.bin"), std::ios::binary)
+        .write(reinterpret_cast<const char*>(corners), 36);
     fs::create_symlink(path("outside.bin"), scene_dir / "link.bin");
     auto write_scene = [&](const std::string& name, const std::string& uri) {
-        const json doc = {
-            {"asset", {{"version", "2.0"}}}, {"scene", 0}, {"scenes", {{{"nodes", {0}}}}},
-            {"nodes", {{{"mesh", 0}}}},
-            {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"material", 0}}}}}}},
-            {"materials", {{{"emissiveFactor", {1, 1, 1}}}}},
-            {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3},
-                            {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}}}},
-            {"bufferViews", {{{"buffer", 0}, {"byteLength", 36}}}},
-            {"buffers", {{{"uri", uri}, {"byteLength", 36}}}}};
-        const fs::path file = scene_dir / (name + ".gltf");
-        std::ofstream(file) << doc.dump();
-        return file;
+        return write_triangle_scene(scene_dir, name,
+                                    [&](json& doc) { doc["buffers"][0]["uri"] = uri; });
     };
     struct Case {
         const char* name;
@@ -338,28 +350,6 @@ TEST_F(CliBake, BufferUrisOutsideTheScenesFolderAreRefused) {
     const ProcessResult still = run({"bake", write_scene("absolute", "/etc/passwd").string(), "-o",
                                      out.string(), "--eps", "0.5", "--allow-external-uris"});
     EXPECT_EQ(still.exit_code, 2) << describe(still);
-}
-
-// One emitting triangle in a .gltf beside its .bin, for the bad-input rows below; `edit` changes
-// the document first.
-fs::path write_triangle_scene(const fs::path& dir, const std::string& name,
-                              const std::function<void(json&)>& edit = {}) {
-    const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-    std::ofstream(dir / "tri.bin", std::ios::binary)
-        .write(reinterpret_cast<const char*>(corners), 36);
-    json doc = {
-        {"asset", {{"version", "2.0"}}}, {"scene", 0}, {"scenes", {{{"nodes", {0}}}}},
-        {"nodes", {{{"mesh", 0}}}},
-        {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"material", 0}}}}}}},
-        {"materials", {{{"emissiveFactor", {1, 1, 1}}}}},
-        {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3},
-                        {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}}}},
-        {"bufferViews", {{{"buffer", 0}, {"byteLength", 36}}}},
-        {"buffers", {{{"uri", "tri.bin"}, {"byteLength", 36}}}}};
-    if (edit) edit(doc);
-    const fs::path file = dir / (name + ".gltf");
-    std::ofstream(file) << doc.dump();
-    return file;
 }
 
 // A scene beyond the scales the engine computes correctly (scene.h: kMinSceneExtent,
