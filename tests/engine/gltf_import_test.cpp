@@ -270,9 +270,9 @@ const float kGreyMean = (srgb_to_linear(0.0f) + srgb_to_linear(64 / 255.0f) +
 GltfBuilder textured(const json& image, const json& material) {
     GltfBuilder b = triangle_mesh();
     b.doc["meshes"][0]["primitives"][0]["material"] = 0;
-    b.doc["images"] = {image};
+    b.doc["images"] = json::array({image});
     b.doc["textures"] = {{{"source", 0}}};
-    b.doc["materials"] = {material};
+    b.doc["materials"] = json::array({material});
     b.set_scene({b.add_node({{"mesh", 0}})});
     return b;
 }
@@ -297,7 +297,7 @@ TEST(GltfImport, BaseColorTextureMeanIsLinear) {
     g.doc["meshes"][0]["primitives"][0]["material"] = 0;
     g.doc["images"] = {{{"bufferView", view}, {"mimeType", "image/png"}}};
     g.doc["textures"] = {{{"source", 0}}};
-    g.doc["materials"] = {material};
+    g.doc["materials"] = json::array({material});
     g.set_scene({g.add_node({{"mesh", 0}})});
     r = import(g.glb(), {.untrusted = true});
     ASSERT_TRUE(r) << r.status().to_string();
