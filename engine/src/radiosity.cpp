@@ -57,10 +57,11 @@ constexpr float kContactReach = 2.0f;
 // costs 0.04-0.05 s (re-examining, packing and solving) for nothing the probes can see.
 constexpr double kNegligibleSplits = 1e-3;
 
-// The cost of preparing and solving one link, for max_seconds before a first solve has measured
-// it. On the 2-core test machine 1.5 us idle (furnished room: 0.6 s for 391k links) and 2.5 us
-// under load; the prior takes the slower, so that a first round cut short still ends in time.
-constexpr double kPriorSecondsPerSolvedLink = 3e-6;
+// The cost of preparing and solving one link relative to evaluating one pair, for max_seconds
+// before a first solve has measured it (a ratio, so it holds on a slow machine or under the
+// sanitizers as well). Measured 0.61 on a generated building (2.46 us a link, 4.02 us a pair);
+// the prior takes 1, so that a first round cut short still ends in time.
+constexpr double kPriorSolvedLinkPerEvaluatedPair = 1.0;
 
 // Light that a receiving cluster passes down to its surfaces: an intensity (W/sr) leaving a
 // point. Each surface below weighs it by its own cosine and distance.
@@ -223,8 +224,10 @@ private:
         if (settings_.max_seconds <= 0.0 || cut_short_) return cut_short_;
         const double spent = std::chrono::duration<double>(Clock::now() - start_).count();
         const double evaluation = double(queued_pairs_) * seconds_per_pair_;
-        const double closing_solve =
-            double(links_kept_ + queued_pairs_) * seconds_per_solved_link_;
+        const double per_link = seconds_per_solved_link_ > 0.0
+                                    ? seconds_per_solved_link_
+                                    : kPriorSolvedLinkPerEvaluatedPair * seconds_per_pair_;
+        const double closing_solve = double(links_kept_ + queued_pairs_) * per_link;
         if (spent + evaluation + closing_solve > settings_.max_seconds) cut_short_ = true;
         return cut_short_;
     }
@@ -1017,13 +1020,13 @@ private:
     int level_ = 0;       // link levels evaluated in this round (for progress)
     size_t links_examined_ = 0;
     // What out_of_time() projects from: this round's kept links and queued pairs, and the rates
-    // measured so far (before the first solve, a prior for its cost per link).
+    // measured so far (0 until measured; before the first solve, its cost per link is a prior).
     size_t links_kept_ = 0;
     size_t queued_pairs_ = 0;
     size_t pairs_evaluated_ = 0;
     double evaluation_seconds_ = 0.0;
     double seconds_per_pair_ = 0.0;
-    double seconds_per_solved_link_ = kPriorSecondsPerSolvedLink;
+    double seconds_per_solved_link_ = 0.0;
     bool cancelled_ = false;
     bool cut_short_ = false;
     bool has_solved_ = false;

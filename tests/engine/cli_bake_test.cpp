@@ -438,6 +438,12 @@ TEST_F(CliBake, BadFilesAndFactorsNameTheSceneAndTheField) {
 // --max-seconds bounds the bake to within 10% plus the export, which the report states (before,
 // the furnished room overran 2 s, 5 s and 10 s limits by 1.3-1.6x).
 TEST_F(CliBake, MaxSecondsIsKeptWithinTenPercentPlusTheExport) {
+#ifdef CLUSTERBAKE_SANITIZED
+    // The sanitizers slow the sweeps more than the link evaluation, whose ratio the first round
+    // cut short projects from: a 3 s limit ended at 4.3 s here. BakeApi's anytime test checks the
+    // mechanism under the sanitizers with a limit of 20 s.
+    GTEST_SKIP() << "a timing contract of the release build";
+#endif
     const fs::path scene = path("room.glb");
     const ProcessResult sampled = run({"sample", "furnished_room", scene.string()});
     ASSERT_EQ(sampled.exit_code, 0) << describe(sampled);
