@@ -51,8 +51,8 @@ endif()
 # fuzzers link only this, so their build compiles half the engine.
 set(CLUSTERBAKE_FORMAT_NAMES atomic_write check cluster_cache element_hierarchy glb_container
   gltf_export gltf_export_accessors gltf_export_attributes gltf_export_buffers gltf_export_checks
-  gltf_export_document gltf_export_materials gltf_export_refined gltf_import gltf_validate hash
-  log read_file refined_mesh scene vertex_fit)
+  gltf_export_document gltf_export_materials gltf_export_refined gltf_import gltf_uri gltf_validate
+  hash log read_file refined_mesh scene vertex_fit)
 set(CLUSTERBAKE_FORMAT_SOURCES ${CLUSTERBAKE_FORMAT_NAMES})
 list(TRANSFORM CLUSTERBAKE_FORMAT_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/engine/src/)
 list(TRANSFORM CLUSTERBAKE_FORMAT_SOURCES APPEND .cpp)

@@ -12,6 +12,8 @@
 
 #include <tiny_gltf.h>
 
+#include "gltf_uri.h"
+
 namespace clusterbake::exporter {
 namespace {
 
@@ -30,30 +32,6 @@ std::string sniff_mime(std::span<const uint8_t> b, const std::string& uri) {
     return "";
 }
 
-// The file name tinygltf 2.7 opens for a URI (its dlib::urldecode): "%XY" is the byte 0xXY, a
-// non-hex digit counting as 0, and '+' is a space. Decoding differently would make the export
-// look for another file than the one the import read.
-std::string tinygltf_decoded_uri(const std::string& uri) {
-    const auto hex = [](char c) -> int {
-        if (c >= '0' && c <= '9') return c - '0';
-        if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-        if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-        return 0;
-    };
-    std::string out;
-    for (size_t i = 0; i < uri.size(); ++i) {
-        if (uri[i] == '+') {
-            out += ' ';
-        } else if (uri[i] == '%' && i + 2 < uri.size()) {
-            out += char(hex(uri[i + 1]) << 4 | hex(uri[i + 2]));
-            i += 2;
-        } else {
-            out += uri[i];
-        }
-    }
-    return out;
-}
-
 }  // namespace
 
 Status Reader::read_external(const std::string& uri, const std::string& loc,
@@ -63,7 +41,7 @@ Status Reader::read_external(const std::string& uri, const std::string& loc,
                        "\" refused: untrusted input must be a GLB or use data: URIs only");
     if (uri.find("://") != std::string::npos)
         return {StatusCode::kUnsupported, loc + ": URI \"" + uri + "\" is not a file path"};
-    const std::string name = tinygltf_decoded_uri(uri);
+    const std::string name = detail::tinygltf_decoded_uri(uri);
     std::string joined = name;
     if (!base_dir_.empty())
         joined = base_dir_.back() == '/' ? base_dir_ + name : base_dir_ + "/" + name;

@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "glb_container.h"
+#include "gltf_uri.h"
 #include "gltf_validate.h"
 #include "read_file.h"
 
@@ -691,21 +692,6 @@ std::string hex_prefix(std::span<const uint8_t> bytes) {
     return out;
 }
 
-// "%2e%2e" is "..": a URI is judged as tinygltf will open it.
-std::string percent_decoded(const std::string& uri) {
-    std::string out;
-    for (size_t i = 0; i < uri.size(); ++i) {
-        if (uri[i] == '%' && i + 2 < uri.size() && std::isxdigit((unsigned char)uri[i + 1]) &&
-            std::isxdigit((unsigned char)uri[i + 2])) {
-            out += char(std::stoi(uri.substr(i + 1, 2), nullptr, 16));
-            i += 2;
-        } else {
-            out += uri[i];
-        }
-    }
-    return out;
-}
-
 bool has_scheme(const std::string& uri) {
     const size_t colon = uri.find(':');
     if (colon == std::string::npos || colon == 0 || !std::isalpha((unsigned char)uri[0]))
@@ -737,7 +723,7 @@ Status check_external_uris(std::span<const uint8_t> json_bytes, const ImportOpti
             const std::string uri = entry["uri"].get<std::string>();
             if (uri.rfind("data:", 0) == 0) continue;
             const std::string where = std::string(array) + "[" + std::to_string(i) + "].uri";
-            const std::string path = percent_decoded(uri);
+            const std::string path = detail::tinygltf_decoded_uri(uri);
             if (has_scheme(uri) || (!path.empty() && (path[0] == '/' || path[0] == '\\')))
                 return invalid(where + ": absolute URI \"" + uri + "\" not allowed: a glTF "
                                "refers to files beside it by relative URIs");

@@ -343,6 +343,12 @@ TEST_F(CliBake, BufferUrisOutsideTheScenesFolderAreRefused) {
     const ProcessResult ok = run({"bake", write_scene("ok", "tri.bin").string(), "-o",
                                   out.string(), "--eps", "0.5", "--quiet"});
     EXPECT_EQ(ok.exit_code, 0) << describe(ok);
+    // URIs are judged as tinygltf opens them ('+' a space, %XY a byte): "my+scene.bin" is the
+    // file "my scene.bin", which is there.
+    fs::copy_file(scene_dir / "tri.bin", scene_dir / "my scene.bin");
+    const ProcessResult plus = run({"bake", write_scene("plus", "my+scene.bin").string(), "-o",
+                                    out.string(), "--eps", "0.5", "--quiet"});
+    EXPECT_EQ(plus.exit_code, 0) << describe(plus);
     const ProcessResult allowed = run({"bake", write_scene("up", "../outside.bin").string(), "-o",
                                        out.string(), "--eps", "0.5", "--quiet",
                                        "--allow-external-uris"});
