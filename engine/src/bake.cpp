@@ -278,51 +278,35 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, output_element);
         if (!refined) return refined.status();
         if (cancelled()) return kCancelledStatus;
-        std::string values_why = "vertex values L2-fitted to the leaves (vertex_values: fit)";
-        // An anytime bake whose time ran out during the solve gets fitted values at once: the
-        // gathers would take as long again.
-        const bool out_of_time =
-            settings.max_seconds > 0.0 && seconds_since(solve_start) >= settings.max_seconds;
-        const bool gathered_values = settings.vertex_values == BakeSettings::VertexValues::kGather;
-        if (gathered_values && out_of_time) {
-            values_why = "vertex values L2-fitted: max_seconds ran out before the vertex gathers";
-            report.warnings.push_back("max_seconds (" + number_text(settings.max_seconds) +
-                                      " s) ran out in the solve: the vertex values are fitted, "
-                                      "not gathered");
-        } else if (gathered_values) {
+        if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
             const auto gather_start = Clock::now();
             const FinalGather gather(solver, *solution, visibility->get(), &*sky,
                                      vertex_gather_settings(settings.vertex_rays));
             VertexGatherStats gathered;
             std::optional<Clock::time_point> deadline;
-            std::vector<RefinedObject> fitted;  // what an anytime bake falls back to
-            if (settings.max_seconds > 0.0) {
+            if (settings.max_seconds > 0.0)
                 deadline = solve_start + std::chrono::duration_cast<Clock::duration>(
                                              std::chrono::duration<double>(settings.max_seconds));
-                fitted = refined->objects;
-            }
             const GatherEnd end = gather_vertex_values(*solution, output_element, gather,
                                                        *refined, engine, &gathered, deadline);
             if (end == GatherEnd::kCancelled) return kCancelledStatus;
+            std::string why;
             if (end == GatherEnd::kOutOfTime) {
-                refined->objects = std::move(fitted);
-                values_why = "vertex values L2-fitted: the vertex gathers would have ended after "
-                             "max_seconds";
+                why = "vertex values L2-fitted: the vertex gathers would have ended after "
+                      "max_seconds";
                 report.warnings.push_back("max_seconds (" + number_text(settings.max_seconds) +
-                                          " s) would run out in the vertex gathers (stopped after " +
+                                          " s) leaves too little time for the vertex gathers "
+                                          "(stopped after " +
                                           number_text(seconds_since(gather_start)) +
                                           " s): the vertex values are fitted, not gathered");
             } else {
                 report.vertex_rays = gather.rays();
-                values_why = "vertex values gathered at " + std::to_string(gathered.vertices) +
-                             " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
-                             std::to_string(gather.rays()) + " rays, " +
-                             number_text(seconds_since(gather_start)) + " s)";
+                why = "vertex values gathered at " + std::to_string(gathered.vertices) +
+                      " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
+                      std::to_string(gather.rays()) + " rays, " +
+                      number_text(seconds_since(gather_start)) + " s)";
             }
-            gather_stage = {"gather", end == GatherEnd::kDone, seconds_since(gather_start),
-                            values_why};
-        } else if (out_of_time) {
-            gather_stage.why = values_why;
+            gather_stage = {"gather", end == GatherEnd::kDone, seconds_since(gather_start), why};
         }
         // As in original mode: H and B are >= 0 by definition, so where the L2 fit undershoots
         // beside a sharp change the value is clamped to 0 (and counted).
@@ -345,7 +329,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                      " triangles (crack-free: " + std::to_string(refined->balance_splits) +
                      " balance splits, " + std::to_string(refined->anchored_leaves) +
                      " anchored leaves; " + std::to_string(refined->split_vertices) +
-                     " vertices split where the light jumps); " + values_why;
+                     " vertices split where the light jumps); " + gather_stage.why;
         if (want_preview) {
             RefinedWorldScene world = refined_world_scene(scene, *refined);
             preview_corners = radiance_corners(world.scene, world.irradiance);

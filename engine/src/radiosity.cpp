@@ -223,10 +223,12 @@ private:
     bool out_of_time() {
         if (settings_.max_seconds <= 0.0 || cut_short_) return cut_short_;
         const double spent = std::chrono::duration<double>(Clock::now() - start_).count();
-        const double evaluation = double(queued_pairs_) * seconds_per_pair_;
+        const double per_pair =
+            pairs_evaluated_ > 0 ? evaluation_seconds_ / double(pairs_evaluated_) : 0.0;
+        const double evaluation = double(queued_pairs_) * per_pair;
         const double per_link = seconds_per_solved_link_ > 0.0
                                     ? seconds_per_solved_link_
-                                    : kPriorSolvedLinkPerEvaluatedPair * seconds_per_pair_;
+                                    : kPriorSolvedLinkPerEvaluatedPair * per_pair;
         const double closing_solve = double(links_kept_ + queued_pairs_) * per_link;
         if (spent + evaluation + closing_solve > settings_.max_seconds) cut_short_ = true;
         return cut_short_;
@@ -473,7 +475,6 @@ private:
         queued_pairs_ = 0;
         pairs_evaluated_ += pairs.size();
         evaluation_seconds_ += std::chrono::duration<double>(Clock::now() - evaluation_start).count();
-        seconds_per_pair_ = evaluation_seconds_ / double(std::max<size_t>(pairs_evaluated_, 1));
     }
 
     // Refinement can run for seconds: polls for cancellation and the time limit every few
@@ -1025,7 +1026,6 @@ private:
     size_t queued_pairs_ = 0;
     size_t pairs_evaluated_ = 0;
     double evaluation_seconds_ = 0.0;
-    double seconds_per_pair_ = 0.0;
     double seconds_per_solved_link_ = 0.0;
     bool cancelled_ = false;
     bool cut_short_ = false;

@@ -89,13 +89,20 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
     const Scene& solver = solution.elements.scene();
     const Clock::time_point start = Clock::now();
     std::atomic<size_t> gathers{0}, done{0};
-    std::atomic<bool> stop{false}, out_of_time{false};
+    // A deadline already past ends the gathers before they start.
+    std::atomic<bool> out_of_time{deadline && start >= *deadline};
+    std::atomic<bool> stop{out_of_time.load()};
     size_t vertices = 0, total = 0;
     for (const RefinedObject& r : mesh.objects)
         if (!r.irradiance.empty()) total += r.vertices.size();
+    // The values go to copies, moved into the mesh only once every vertex is gathered.
+    std::vector<std::vector<Vec3f>> irradiance(mesh.objects.size()),
+        radiosity(mesh.objects.size());
     for (size_t o = 0; o < mesh.objects.size() && !stop; ++o) {
-        RefinedObject& r = mesh.objects[o];
+        const RefinedObject& r = mesh.objects[o];
         if (r.irradiance.empty()) continue;
+        irradiance[o] = r.irradiance;
+        radiosity[o] = r.radiosity;
         const Adjacency adjacent = adjacency(r);
         const std::vector<uint8_t> shared = shared_positions(r);
         const bool with_radiosity = !r.radiosity.empty();
@@ -150,8 +157,8 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
                     weight += w;
                 }
                 gathers.fetch_add(planes.size(), std::memory_order_relaxed);
-                r.irradiance[v] = h * (1.0f / weight);
-                if (with_radiosity) r.radiosity[v] = b * (1.0f / weight);
+                irradiance[o][v] = h * (1.0f / weight);
+                if (with_radiosity) radiosity[o][v] = b * (1.0f / weight);
             }
             const size_t finished = done.fetch_add(range.size()) + range.size();
             if (progress) progress->report("gather", double(finished) / double(total));
@@ -168,7 +175,13 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
         stats->gathers = gathers.load();
     }
     if (out_of_time) return GatherEnd::kOutOfTime;
-    return stop ? GatherEnd::kCancelled : GatherEnd::kDone;
+    if (stop) return GatherEnd::kCancelled;
+    for (size_t o = 0; o < mesh.objects.size(); ++o)
+        if (!mesh.objects[o].irradiance.empty()) {
+            mesh.objects[o].irradiance = std::move(irradiance[o]);
+            mesh.objects[o].radiosity = std::move(radiosity[o]);
+        }
+    return GatherEnd::kDone;
 }
 
 }  // namespace clusterbake

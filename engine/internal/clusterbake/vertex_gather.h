@@ -53,8 +53,8 @@ enum class GatherEnd { kDone, kCancelled, kOutOfTime };
 // the solved scene (solution.elements.scene(), with its twins).
 // `progress` (may be null) hears "gather" with the fraction of the vertices done, and is polled
 // for a cancel between batches. With a `deadline`, the gathers stop as soon as the rate measured
-// so far says they would end after it (kOutOfTime). Unless kDone, the mesh is partly gathered
-// (not to be used).
+// so far says they would end after it, or at once when it has passed (kOutOfTime). Unless
+// kDone, the mesh is left as it was.
 GatherEnd gather_vertex_values(
     const RadiositySolution& solution, std::span<const uint32_t> output_element,
     const FinalGather& gather, RefinedMesh& mesh, const Progress* progress,
