@@ -15,12 +15,9 @@
 #include "clusterbake/path_tracer.h"
 #include "clusterbake/probe_error.h"
 #include "clusterbake/probes.h"
-#include "clusterbake/clusterbake.h"
 #include "clusterbake/radiosity.h"
-#include "clusterbake/refined_mesh.h"
 #include "clusterbake/sampling.h"
 #include "clusterbake/two_sided.h"
-#include "clusterbake/vertex_gather.h"
 #include "solved_scene.h"
 
 namespace clusterbake {
@@ -99,25 +96,8 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     // and at a probe on a block 1 mm above the floor (35% low: the floor elements beside the
     // block also cover some floor under it).
     EXPECT_LE(e.net_rms, 0.05);
-
-    // What the GLB carries at the same probes: the refined output mesh, its vertices gathered
-    // as the bake does (vertex_gather.h), read off by interpolation. The fitted vertex values of
-    // the same solve measured 4.7% (docs/report/cornell); gathered 3.6%. The real-scene
-    // issue's goal is 3%: not met yet, the largest errors are where a coarse output triangle
-    // spans a contact shadow (the floor beside the blocks), between vertices that are right.
-    const std::vector<uint32_t> roots = root_elements(solution.elements, sides);
-    Expected<RefinedMesh> refined = build_refined_mesh(s->scene, solution, roots);
-    ASSERT_TRUE(refined) << refined.status().to_string();
-    const FinalGather vertex_gather(s->solved->scene, solution, s->solved->visibility.get(),
-                                    nullptr, vertex_gather_settings(BakeSettings{}.vertex_rays));
-    ASSERT_EQ(gather_vertex_values(solution, roots, vertex_gather, *refined, nullptr),
-              GatherEnd::kDone);
-    const ProbeResults baked = evaluate_probes_on_refined_mesh(s->solved->scene, s->solved->tree,
-                                                               solution, *refined, probes);
-    const ProbeErrorStats b = probe_errors(baked.irradiance, *reference);
-    std::printf("  the output mesh at the same probes: relative RMS %.5f, largest %.3f\n",
-                b.net_rms, b.max);
-    EXPECT_LE(b.net_rms, 0.04);
+    // What the GLB carries at these probes is GlbAccuracy.CornellBoxGlbMatchesThePathTracer's
+    // subject: the baked file itself, read at the same 300 probes.
 }
 
 TEST(CornellReference, RegatheringNearSendersMendsTheRoomsEdges) {
