@@ -18,6 +18,7 @@
 #include "clusterbake/gltf_export.h"
 #include "clusterbake/image.h"
 #include "clusterbake/lit_scene.h"
+#include "clusterbake/output_refinement.h"
 #include "clusterbake/peak_memory.h"
 #include "clusterbake/probes.h"
 #include "clusterbake/radiosity.h"
@@ -270,6 +271,9 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     Scene preview_scene;  // what the preview draws: the exported triangles, corner values
     std::vector<std::array<Vec3f, 3>> preview_corners;
     std::optional<RefinedMesh> refined_mesh;
+    // The leaves the refined mesh shows: the solution's, or their copy split by output
+    // refinement.
+    std::optional<RadiositySolution> output_leaves;
     std::string export_why;
     // The vertex gathers run inside the export but are reported as their own stage.
     StageReport gather_stage{"gather", false, 0.0,
@@ -280,16 +284,60 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         if (cancelled()) return kCancelledStatus;
         if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
             const auto gather_start = Clock::now();
-            const FinalGather gather(solver, *solution, visibility->get(), &*sky,
-                                     vertex_gather_settings(settings.vertex_rays));
-            VertexGatherStats gathered;
             std::optional<Clock::time_point> deadline;
             if (settings.max_seconds > 0.0)
                 deadline = solve_start + std::chrono::duration_cast<Clock::duration>(
                                              std::chrono::duration<double>(settings.max_seconds));
-            const GatherEnd end = gather_vertex_values(*solution, output_element, gather,
-                                                       *refined, engine, &gathered, deadline);
-            if (end == GatherEnd::kCancelled) return kCancelledStatus;
+            // Gathers, then output refinement (output_refinement.h) of a copy of the leaves and
+            // the new vertices' gathers, pass after pass; a pass cut short keeps the last mesh
+            // fully gathered. The gather itself reads the solution, which stays as solved.
+            OutputRefinementSettings refinement;
+            if (!settings.output_refinement) refinement.passes = 0;
+            const FinalGather gather(solver, *solution, visibility->get(), &*sky,
+                                     vertex_gather_settings(settings.vertex_rays));
+            output_leaves = RadiositySolution{solution->elements, solution->radiosity,
+                                              solution->irradiance, {}, nullptr};
+            RadiositySolution& output = *output_leaves;
+            VertexValueCache cache;
+            VertexGatherStats gathered;
+            // The last mesh whose every vertex was gathered, and the leaves it shows.
+            std::optional<RefinedMesh> done;
+            std::optional<RadiositySolution> done_leaves;
+            size_t output_splits = 0, pending_splits = 0, output_candidates = 0;
+            GatherEnd end = GatherEnd::kDone;
+            for (int pass = 0;; ++pass) {
+                VertexGatherStats pass_stats;
+                end = gather_vertex_values(output, output_element, gather, *refined, engine,
+                                           &pass_stats, deadline,
+                                           refinement.passes > 0 ? &cache : nullptr);
+                if (end != GatherEnd::kDone) break;
+                gathered.vertices = pass_stats.vertices;
+                gathered.gathers += pass_stats.gathers;
+                output_splits += pending_splits;
+                if (pass == refinement.passes) break;
+                done_leaves = output;
+                const OutputRefinementPass split =
+                    refine_for_output(output, *refined, gather, refinement);
+                output_candidates += split.candidates;
+                pending_splits = split.split;
+                if (split.split == 0 || cancelled()) break;
+                done = std::move(*refined);
+                Expected<RefinedMesh> again = build_refined_mesh(scene, output, output_element);
+                if (!again) return again.status();
+                refined = std::move(again);
+            }
+            const size_t rays = gather.rays();
+            if (end == GatherEnd::kCancelled || cancelled()) return kCancelledStatus;
+            if (end == GatherEnd::kOutOfTime && done) {
+                // Refinement's gathers ran out of time: the mesh before it is shipped.
+                refined = std::move(*done);
+                output = std::move(*done_leaves);
+                end = GatherEnd::kDone;
+                report.warnings.push_back("max_seconds (" + number_text(settings.max_seconds) +
+                                          " s) left too little time for output refinement's "
+                                          "gathers: the leaves are output as solved");
+            }
+            report.output_splits = output_splits;
             std::string why;
             if (end == GatherEnd::kOutOfTime) {
                 why = "vertex values L2-fitted: the vertex gathers would have ended after "
@@ -300,11 +348,14 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                                           number_text(seconds_since(gather_start)) +
                                           " s): the vertex values are fitted, not gathered");
             } else {
-                report.vertex_rays = gather.rays();
+                report.vertex_rays = rays;
                 why = "vertex values gathered at " + std::to_string(gathered.vertices) +
                       " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
-                      std::to_string(gather.rays()) + " rays, " +
-                      number_text(seconds_since(gather_start)) + " s)";
+                      std::to_string(rays) + " rays, " +
+                      number_text(seconds_since(gather_start)) + " s); " +
+                      std::to_string(output_splits) + " leaves split where the mesh missed the "
+                      "light at their centroid (" + std::to_string(output_candidates) +
+                      " checked)";
             }
             gather_stage = {"gather", end == GatherEnd::kDone, seconds_since(gather_start), why};
         }
@@ -387,7 +438,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                           std::to_string(gather.rays()) + " shadow rays";
         if (settings.probes_on_output && refined_mesh) {
             result.probe_irradiance_output =
-                evaluate_probes_on_refined_mesh(solver, hierarchy.tree, *solution,
+                evaluate_probes_on_refined_mesh(solver, hierarchy.tree,
+                                                output_leaves ? *output_leaves : *solution,
                                                 *refined_mesh, settings.probes)
                     .irradiance;
             why += "; also read off the output mesh";

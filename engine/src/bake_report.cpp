@@ -34,6 +34,7 @@ std::string report_json(const BakeReport& r, int indent) {
     out["oracle"] = s.oracle == BakeSettings::Oracle::kBf ? "bf" : "error";
     out["mesh"] = s.mesh == BakeSettings::Mesh::kRefined ? "refined" : "original";
     out["sharp"] = s.sharp;
+    out["output_refinement"] = s.output_refinement;
     out["double_sided_twins"] = r.double_sided_twins;
     out["enclosed_back_sides"] = r.enclosed_back_sides;
     out["punctual_lights"] = r.punctual_lights;
@@ -49,6 +50,7 @@ std::string report_json(const BakeReport& r, int indent) {
     out["output_triangles"] = r.output_triangles;
     out["probe_rays"] = r.probe_rays;
     out["vertex_rays"] = r.vertex_rays;
+    out["output_splits"] = r.output_splits;
     out["relight"] = {{"links_reused", r.links_reused},
                       {"reused_links", r.reused_links},
                       {"why", r.relight_why}};

@@ -19,6 +19,7 @@ constexpr SettingKey kKeys[] = {
     {"mesh", "string", "\"refined\"", "\"refined\" | \"original\""},
     {"vertex_values", "string", "\"gather\"", "\"gather\" | \"fit\""},
     {"vertex_rays", "integer", "512", "[1, 65536]"},
+    {"output_refinement", "boolean", "true", ""},
     {"output", "string", "\"lighting\"", "\"lighting\" | \"radiance\""},
     {"exposure", "number", "1", "(0, 1e30]"},
     {"threads", "integer", "0", "[0, 1024], 0 = all"},
@@ -174,6 +175,7 @@ Status parse_key(const std::string& key, const json& v, BakeOptions& o) {
     if (key == "preview_width") return set_int(s.preview_width, 16, 8192);
     if (key == "preview_height") return set_int(s.preview_height, 16, 8192);
     if (key == "sharp") return set_bool(s.sharp);
+    if (key == "output_refinement") return set_bool(s.output_refinement);
     if (key == "unlit") return set_bool(s.unlit);
     if (key == "preview") return set_bool(s.preview);
     if (key == "preview_exr") return set_bool(s.preview_exr);

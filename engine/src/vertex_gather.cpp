@@ -9,6 +9,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "clusterbake/sampling.h"
+
 namespace clusterbake {
 namespace {
 
@@ -64,6 +66,28 @@ std::vector<uint8_t> shared_positions(const RefinedObject& r) {
 
 }  // namespace
 
+size_t VertexValueCache::KeyHash::operator()(const Key& k) const {
+    uint64_t h = 0x9e3779b97f4a7c15ull;
+    for (int i = 0; i < 3; ++i) {
+        uint64_t w;
+        std::memcpy(&w, &k.weight[size_t(i)], sizeof w);
+        h = mix_bits(h ^ k.source[size_t(i)]) ^ mix_bits(w + uint64_t(i));
+    }
+    return size_t(h);
+}
+
+const VertexValueCache::Values* VertexValueCache::find(size_t object,
+                                                       const RefinedVertex& v) const {
+    if (object >= objects_.size()) return nullptr;
+    const auto it = objects_[object].find(key(v));
+    return it == objects_[object].end() ? nullptr : &it->second;
+}
+
+void VertexValueCache::insert(size_t object, const RefinedVertex& v, const Values& values) {
+    if (object >= objects_.size()) objects_.resize(object + 1);
+    objects_[object].emplace(key(v), values);
+}
+
 FinalGatherSettings vertex_gather_settings(int rays) {
     FinalGatherSettings s;
     s.rays = rays;
@@ -84,11 +108,12 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
                                std::span<const uint32_t> output_element, const FinalGather& gather,
                                RefinedMesh& mesh, const Progress* progress,
                                VertexGatherStats* stats,
-                               std::optional<std::chrono::steady_clock::time_point> deadline) {
+                               std::optional<std::chrono::steady_clock::time_point> deadline,
+                               VertexValueCache* cache) {
     using Clock = std::chrono::steady_clock;
     const Scene& solver = solution.elements.scene();
     const Clock::time_point start = Clock::now();
-    std::atomic<size_t> gathers{0}, done{0};
+    std::atomic<size_t> gathers{0}, done{0}, cached{0};
     // A deadline already past ends the gathers before they start.
     std::atomic<bool> out_of_time{deadline && start >= *deadline};
     std::atomic<bool> stop{out_of_time.load()};
@@ -98,13 +123,15 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
     // The values go to copies, moved into the mesh only once every vertex is gathered.
     std::vector<std::vector<Vec3f>> irradiance(mesh.objects.size()),
         radiosity(mesh.objects.size());
+    std::vector<std::vector<uint8_t>> shared_by_object(mesh.objects.size());
     for (size_t o = 0; o < mesh.objects.size() && !stop; ++o) {
         const RefinedObject& r = mesh.objects[o];
         if (r.irradiance.empty()) continue;
         irradiance[o] = r.irradiance;
         radiosity[o] = r.radiosity;
         const Adjacency adjacent = adjacency(r);
-        const std::vector<uint8_t> shared = shared_positions(r);
+        shared_by_object[o] = shared_positions(r);
+        const std::vector<uint8_t>& shared = shared_by_object[o];
         const bool with_radiosity = !r.radiosity.empty();
         tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(r.vertices.size()), 64),
                           [&](const tbb::blocked_range<uint32_t>& range) {
@@ -121,6 +148,13 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
             };
             std::vector<Plane> planes;
             for (uint32_t v = range.begin(); v != range.end(); ++v) {
+                if (cache && !shared[v])
+                    if (const VertexValueCache::Values* known = cache->find(o, r.vertices[v])) {
+                        irradiance[o][v] = known->irradiance;
+                        if (with_radiosity) radiosity[o][v] = known->radiosity;
+                        cached.fetch_add(1, std::memory_order_relaxed);
+                        continue;
+                    }
                 planes.clear();
                 for (uint32_t k = adjacent.first[v]; k < adjacent.first[v + 1]; ++k) {
                     const uint32_t i = adjacent.triangles[k];
@@ -173,14 +207,21 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
     if (stats) {
         stats->vertices = vertices;
         stats->gathers = gathers.load();
+        stats->cached = cached.load();
     }
     if (out_of_time) return GatherEnd::kOutOfTime;
     if (stop) return GatherEnd::kCancelled;
-    for (size_t o = 0; o < mesh.objects.size(); ++o)
-        if (!mesh.objects[o].irradiance.empty()) {
-            mesh.objects[o].irradiance = std::move(irradiance[o]);
-            mesh.objects[o].radiosity = std::move(radiosity[o]);
-        }
+    for (size_t o = 0; o < mesh.objects.size(); ++o) {
+        RefinedObject& r = mesh.objects[o];
+        if (r.irradiance.empty()) continue;
+        r.irradiance = std::move(irradiance[o]);
+        r.radiosity = std::move(radiosity[o]);
+        if (cache)
+            for (size_t v = 0; v < r.vertices.size(); ++v)
+                if (!shared_by_object[o][v])
+                    cache->insert(o, r.vertices[v],
+                                  {r.irradiance[v], r.radiosity.empty() ? Vec3f{} : r.radiosity[v]});
+    }
     return GatherEnd::kDone;
 }
 

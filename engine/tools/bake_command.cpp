@@ -32,7 +32,8 @@ namespace {
 constexpr std::string_view kUsage =
     "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf] [--no-sharp]\n"
     "                        [--mesh refined|original] [--vertex-values gather|fit]\n"
-    "                        [--vertex-rays N] [--output lighting|radiance]\n"
+    "                        [--vertex-rays N] [--no-output-refinement]\n"
+    "                        [--output lighting|radiance]\n"
     "                        [--emission NAME=R,G,B]... [--emission-scale R,G,B]\n"
     "                        [--sky R,G,B] [--sky-exr FILE] [--exposure X] [--threads N]\n"
     "                        [--max-seconds S] [--cache-dir DIR] [--report R.json]\n"
@@ -55,6 +56,10 @@ constexpr std::string_view kUsage =
     "                    from the solved radiosity (default), fit = the L2 fit of the leaf\n"
     "                    elements' averages (for comparison)\n"
     "  --vertex-rays     shadow rays per vertex gather, [1, 65536] (default 512)\n"
+    "  --no-output-refinement  keep the solver's leaves as the output triangles; by default,\n"
+    "                    with gathered vertex values, a leaf whose light inside is far from\n"
+    "                    what its corners interpolate (gathered at its centroid) is split\n"
+    "                    once and its new vertices gathered (output_refinement.h)\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
     "                    the reflected radiance), radiance = B / pi (the final look)\n"
     "  --emission        set the emitted radiance Le (glTF nits, linear RGB) of every material\n"
@@ -89,6 +94,7 @@ struct Options {
     double eps = RadiositySettings{}.eps;
     RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
     bool sharp = true;  // --no-sharp: RadiositySettings::ignore_sharp_changes
+    bool output_refinement = true;  // --no-output-refinement
     std::string mesh = "refined";
     BakeSettings::VertexValues vertex_values = BakeSettings::VertexValues::kGather;
     int vertex_rays = BakeSettings{}.vertex_rays;
@@ -118,6 +124,8 @@ Expected<Options> parse(Args& args) {
             o.allow_external_uris = true;
         } else if (arg == "--sharp" || arg == "--no-sharp") {
             o.sharp = arg == "--sharp";
+        } else if (arg == "--no-output-refinement") {
+            o.output_refinement = false;
         } else if (arg == "--preview" || arg == "--preview-exr") {
             Expected<std::string> v = args.value_of(arg);
             if (!v) return v.status();
@@ -241,6 +249,7 @@ BakeSettings bake_settings_of(const Options& o, std::vector<Probe> probes) {
     s.oracle = o.oracle == RadiositySettings::Oracle::kBf ? BakeSettings::Oracle::kBf
                                                           : BakeSettings::Oracle::kError;
     s.sharp = o.sharp;
+    s.output_refinement = o.output_refinement;
     s.mesh = o.mesh == "refined" ? BakeSettings::Mesh::kRefined : BakeSettings::Mesh::kOriginal;
     s.vertex_values = o.vertex_values;
     s.vertex_rays = o.vertex_rays;

@@ -51,7 +51,8 @@ constexpr std::string_view kUsageHead =
     "                    created if missing; those four files are replaced\n"
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
     "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
-    "                    bf, isotropic, jacobi, quadratic, no_sharp, fit (report.md\n"
+    "                    bf, isotropic, jacobi, quadratic, no_sharp, fit,\n"
+    "                    no_output_refinement (report.md\n"
     "                    says what each is)\n"
     "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
     "                    side the bake outputs (default 200)\n"
@@ -104,12 +105,17 @@ struct Method {
     BakeSettings::Iteration iteration = BakeSettings::Iteration::kGaussSeidel;
     BakeSettings::InitialLinking linking = BakeSettings::InitialLinking::kRootSelfLink;
     bool no_sharp = false;  // BakeSettings::sharp false
-    // The product's solve, its output's vertex values L2-fitted (vertex_values "fit"): a line of
-    // baked values only (its gathered probes are the product's).
+    // The product's solve, its output's vertex values L2-fitted (vertex_values "fit").
     bool fit = false;
+    // The product's solve, its output without output refinement.
+    bool no_output_refinement = false;
+    // Set for a method that changes only the output: its line, of baked values only (its
+    // gathered probes are the product's).
+    const char* baked_line = nullptr;
 
     void apply(BakeSettings& s) const {
         if (fit) s.vertex_values = BakeSettings::VertexValues::kFit;
+        if (no_output_refinement) s.output_refinement = false;
         s.oracle = oracle;
         s.cluster_transfer = transfer;
         s.iteration = iteration;
@@ -153,11 +159,18 @@ const Method kMethods[] = {
             "vertices, read off the output mesh like error_baked (the line fit_baked)",
      BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
      BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
-     false, true},
+     false, true, false, kFitLine},
+    {"no_output_refinement",
+     "the product's solve and gathered vertex values on the solver's leaves alone, without "
+     "output refinement (bake --no-output-refinement), read off the output mesh like "
+     "error_baked (the line no_output_refinement_baked)",
+     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
+     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
+     false, false, true, "no_output_refinement_baked"},
 };
 
-// The name of a method's rows: its own, or fit_baked for the fitted output.
-std::string line_name(const Method& m) { return m.fit ? kFitLine : m.name; }
+// The name of a method's rows: its own, or its baked line for a method of the output alone.
+std::string line_name(const Method& m) { return m.baked_line ? m.baked_line : m.name; }
 
 Expected<std::vector<std::string>> parse_methods(const std::string& text) {
     std::vector<std::string> list;
@@ -755,13 +768,13 @@ int run_report(Args& args, int argc, char** argv) {
         for (const Method* method : methods)
             for (double eps : o.eps_list) {
                 // The product's line also reads the probes off its baked output mesh.
-                const bool as_baked = method->name == kProductLine || method->fit;
+                const bool as_baked = method->name == kProductLine || method->baked_line;
                 Expected<Bake> b = bake(*imported, *lighting, eps, *method, as_baked, probes,
                                         place, bar.bake_progress());
                 if (!b) return failed(b.status());
                 if (bar.progress().cancelled()) return interrupted();
                 if (round > 0) {
-                    if (!method->fit)
+                    if (!method->baked_line)
                         if (Status s = again(rows, b->probe_values, b->seconds); !s)
                             return failed(s);
                     if (as_baked)
@@ -781,12 +794,12 @@ int run_report(Args& args, int argc, char** argv) {
                 row.values = std::move(b->probe_values);
                 if (as_baked) {
                     Row baked = row;
-                    baked.method = method->fit ? kFitLine : kBakedLine;
+                    baked.method = method->baked_line ? method->baked_line : kBakedLine;
                     baked.seconds = b->baked_seconds;
                     baked.rays =
                         b->report.shadow_rays + b->report.direct_rays + b->report.vertex_rays;
                     baked.values = std::move(b->baked_values);
-                    if (!method->fit) rows.push_back(std::move(row));
+                    if (!method->baked_line) rows.push_back(std::move(row));
                     rows.push_back(std::move(baked));
                     continue;
                 }
@@ -872,7 +885,8 @@ int run_report(Args& args, int argc, char** argv) {
 
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
     constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
-                                {255, 127, 14}, {227, 119, 194}, {188, 189, 34}};
+                                {255, 127, 14}, {227, 119, 194}, {188, 189, 34},
+                                {23, 190, 207}};
     static_assert(std::size(kColors) >= std::size(kMethods), "a colour per method");
     std::vector<PlotSeries> series;
     for (const Method& method : kMethods) {

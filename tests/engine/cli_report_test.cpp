@@ -98,7 +98,7 @@ TEST_F(CliReportTest, MissingSceneIsALocatedFailure) {
 
 TEST_F(CliReportTest, CornellBoxSmallRun) {
 #ifdef CLUSTERBAKE_SANITIZED
-    GTEST_SKIP() << "17 bakes and a reference as a subprocess: 62 s under the sanitizers; the release build runs it";
+    GTEST_SKIP() << "19 bakes and a reference as a subprocess: 62 s under the sanitizers; the release build runs it";
 #endif
     fs::path scene;
     ASSERT_NO_FATAL_FAILURE(cornell_box(scene));
@@ -108,8 +108,8 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     ASSERT_EQ(r.exit_code, 0) << describe(r);
     EXPECT_EQ(r.out, "");
 
-    // The CSV: the header, 6 methods x 2 eps and the product's bakes read off the baked mesh
-    // (error_baked), then the reference curve at no more than a quarter of 64 spp (16 only).
+    // The CSV: the header, 6 methods x 2 eps, the product's bakes read off the baked mesh
+    // (error_baked), the two output-only methods' (fit_baked, no_output_refinement_baked), then the reference curve at no more than a quarter of 64 spp (16 only).
     const std::vector<std::string> lines = split(read_text(out / "error_vs_time.csv"), '\n');
     ASSERT_GE(lines.size(), 2u);
     EXPECT_EQ(lines[0],
@@ -147,9 +147,9 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
             EXPECT_LT(std::strtod(f[3].c_str(), nullptr), 1.0);
         }
     }
-    EXPECT_EQ(rows, 17u);
+    EXPECT_EQ(rows, 19u);
     for (const char* method : {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic",
-                               "no_sharp", "fit_baked"})
+                               "no_sharp", "fit_baked", "no_output_refinement_baked"})
         EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 
@@ -157,7 +157,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     const std::vector<std::string> probe_lines = split(read_text(out / "probes.csv"), '\n');
     ASSERT_GE(probe_lines.size(), 41u);
     const std::vector<std::string> columns = split(probe_lines[0], ',');
-    ASSERT_EQ(columns.size(), 10u + 17u);
+    ASSERT_EQ(columns.size(), 10u + 19u);
     EXPECT_EQ(probe_lines[0].substr(0, 61),
               "probe,x,y,z,nx,ny,nz,excluded,reference_h,reference_se,error@");
     EXPECT_EQ(columns[10], "error@0.3");

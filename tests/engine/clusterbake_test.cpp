@@ -130,9 +130,11 @@ TEST(BakeApi, TwoBakesAtOnceGiveTheBytesOfEachAlone) {
 TEST(BakeApi, OptionsJsonNamesTheFailingKey) {
     Expected<BakeOptions> ok = parse_bake_options(
         R"({"eps": 0.1, "oracle": "bf", "mesh": "original", "sky": [1, 2, 3],
-            "emission": {"Light": [17, 12, 4]}, "threads": 2, "probes": [[0, 1, 0, 0, 2, 0]]})");
+            "emission": {"Light": [17, 12, 4]}, "threads": 2, "probes": [[0, 1, 0, 0, 2, 0]],
+            "output_refinement": false})");
     ASSERT_TRUE(ok) << ok.status().to_string();
     EXPECT_EQ(ok->settings.eps, 0.1);
+    EXPECT_FALSE(ok->settings.output_refinement);
     EXPECT_EQ(ok->settings.oracle, BakeSettings::Oracle::kBf);
     EXPECT_EQ(ok->settings.mesh, BakeSettings::Mesh::kOriginal);
     EXPECT_EQ(ok->settings.threads, 2u);
@@ -159,6 +161,7 @@ TEST(BakeApi, OptionsJsonNamesTheFailingKey) {
         {R"({"emission": {"Light": "bright"}})", "Light"},
         {R"({"probes": [[0, 0, 0, 0, 0, 0]]})", "probes[0]"},
         {R"({"sharp": 1})", "sharp"},
+        {R"({"output_refinement": "no"})", "output_refinement"},
         {R"([1, 2])", "options"},
         {R"({"eps": 0.1)", "JSON"},
     };

@@ -25,6 +25,7 @@
 #include "clusterbake/path_tracer.h"
 #include "clusterbake/probe_error.h"
 #include "clusterbake/probes.h"
+#include "clusterbake/scene_generators.h"
 #include "clusterbake/sky.h"
 #include "glb_irradiance_at.h"
 #include "test_scenes.h"
@@ -39,7 +40,7 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// A default bake of `imported` with `count` probes uniform by area over its input triangles
+// A bake of `imported` (default `settings` unless given) with `count` probes uniform by area over its input triangles
 // (place_probes, `seed`), each on the side the bake outputs, and their values on the in-memory
 // output mesh.
 struct BakedWithProbes {
@@ -51,7 +52,7 @@ struct BakedWithProbes {
 
 std::optional<BakedWithProbes> bake_with_probes(const ImportedScene& imported,
                                                 const Lighting& lighting, int count,
-                                                uint64_t seed) {
+                                                uint64_t seed, BakeSettings settings = {}) {
     // Which side is output is known only after the solve, and place_probes draws the same
     // positions whatever the sides: so the bake gets every position facing both ways, and the
     // side the bake output is kept afterwards.
@@ -59,7 +60,6 @@ std::optional<BakedWithProbes> bake_with_probes(const ImportedScene& imported,
     std::vector<uint32_t> fronts(scene.triangle_count());
     for (uint32_t t = 0; t < fronts.size(); ++t) fronts[t] = t;
     const std::vector<Probe> front = place_probes(scene, fronts, count, seed);
-    BakeSettings settings;
     for (const Probe& p : front) {
         settings.probes.push_back(p);
         settings.probes.push_back({p.position, -p.normal});
@@ -209,6 +209,33 @@ TEST(GlbAccuracy, SkyLitFloorWithBlocksGlbMatchesThePathTracer) {
     // (median 0.008, largest 0.11: low, on the tall block's side 2 cm above the floor); the bound
     // leaves 0.0036 for solver changes.
     check_glb("floor with blocks under the sky", *imported, lighting, *baked, 4096, 0.02);
+}
+
+TEST(GlbAccuracy, FurnishedRoomsGapsNeedOutputRefinement) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "accuracy test (a bake and a path-traced reference), skipped in sanitizer "
+                    "builds";
+#endif
+    // The bundled sample, lit by its lamp, at a coarse eps: its leaves are large beside the
+    // gaps behind its cabinet and shelf and under its tables, where the light fades within
+    // centimetres and a leaf's gathered corners interpolate it badly (output_refinement.h).
+    Expected<std::vector<uint8_t>> glb = scene_to_glb(make_furnished_room());
+    ASSERT_TRUE(glb) << glb.status().to_string();
+    ImportSettings import_settings;
+    import_settings.name = "furnished room";
+    Expected<ImportedScene> imported = import_scene(std::move(*glb), import_settings);
+    ASSERT_TRUE(imported) << imported.status().to_string();
+    BakeSettings settings;
+    settings.eps = 0.1;
+    constexpr int kProbes = 200;
+    const std::optional<BakedWithProbes> baked =
+        bake_with_probes(*imported, {}, kProbes, 2028, settings);
+    ASSERT_TRUE(baked);
+    EXPECT_GT(baked->result.report.output_splits, 0u);
+    // 4096 paths: the reference's noise is 1.1%. Measured 0.285 (median 0.041, largest 2.76,
+    // in a gap), without output refinement 0.323 (largest 3.09); the report's 200 probes (seed
+    // 1) gave 0.260 and 0.383.
+    check_glb("furnished room at eps 0.1", *imported, {}, *baked, 4096, 0.3);
 }
 
 TEST(GlbAccuracy, AFileWithoutIrradianceIsRefusedNotReadAsDark) {

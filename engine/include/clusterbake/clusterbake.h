@@ -190,6 +190,9 @@ struct BakeSettings {
     // (the earlier output, for comparison). The original mesh is always fitted.
     VertexValues vertex_values = VertexValues::kGather;
     int vertex_rays = 512;     // "vertex_rays" [1, 65536]: shadow rays per vertex gather
+    // "output_refinement": with gathered vertex values, split the leaves whose gathered centroid
+    // the mesh's interpolation misses, and gather the new vertices (output_refinement.h).
+    bool output_refinement = true;
     Output output = Output::kLighting;  // "output": "lighting" (H / pi) | "radiance" (B / pi)
     double exposure = 1.0;     // "exposure" (0, 1e30]: multiplier on COLOR_0 before clamping
     unsigned threads = 0;      // "threads" [0, 1024]: worker threads, 0 = all
@@ -310,6 +313,7 @@ struct BakeReport {
     size_t output_triangles = 0;           // triangles in the GLB's baked primitives
     size_t probe_rays = 0;                 // shadow rays of the final gather at the probes
     size_t vertex_rays = 0;                // shadow rays of the gather at the output vertices
+    size_t output_splits = 0;              // leaves split where the mesh missed the gathered light
     // Re-lighting (Relight): whether the solve started from an earlier bake's links, how many,
     // and why it did or did not.
     bool links_reused = false;

@@ -21,11 +21,14 @@
 // Each vertex is seeded by (object, vertex), so the values are the same for any thread count.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <unordered_map>
+#include <vector>
 
 #include "clusterbake/final_gather.h"
 #include "clusterbake/progress.h"
@@ -43,6 +46,33 @@ FinalGatherSettings vertex_gather_settings(int rays);
 struct VertexGatherStats {
     size_t vertices = 0;  // vertices given gathered values
     size_t gathers = 0;   // point gathers (a vertex on several planes takes one per plane)
+    size_t cached = 0;    // vertices whose values came from a VertexValueCache
+};
+
+// Gathered vertex values kept across refined meshes built over the same input (output
+// refinement, output_refinement.h, rebuilds the mesh after splitting a few leaves): a vertex is
+// identified by its source vertices and dyadic weights (RefinedVertex), which a rebuild keeps,
+// so only new vertices are gathered again. Copies made where the light jumps share their
+// identity with each other and are always gathered.
+class VertexValueCache {
+public:
+    struct Values {
+        Vec3f irradiance, radiosity;
+    };
+    const Values* find(size_t object, const RefinedVertex& v) const;
+    void insert(size_t object, const RefinedVertex& v, const Values& values);
+
+private:
+    struct Key {
+        std::array<uint32_t, 3> source;
+        std::array<double, 3> weight;
+        bool operator==(const Key&) const = default;
+    };
+    struct KeyHash {
+        size_t operator()(const Key& k) const;
+    };
+    static Key key(const RefinedVertex& v) { return {v.source, v.weight}; }
+    std::vector<std::unordered_map<Key, Values, KeyHash>> objects_;
 };
 
 enum class GatherEnd { kDone, kCancelled, kOutOfTime };
@@ -54,11 +84,13 @@ enum class GatherEnd { kDone, kCancelled, kOutOfTime };
 // `progress` (may be null) hears "gather" with the fraction of the vertices done, and is polled
 // for a cancel between batches. With a `deadline`, the gathers stop as soon as the rate measured
 // so far says they would end after it, or at once when it has passed (kOutOfTime). Unless
-// kDone, the mesh is left as it was.
+// kDone, the mesh is left as it was. With a `cache`, vertices found there take its values, and
+// once kDone the others' values are added to it.
 GatherEnd gather_vertex_values(
     const RadiositySolution& solution, std::span<const uint32_t> output_element,
     const FinalGather& gather, RefinedMesh& mesh, const Progress* progress,
     VertexGatherStats* stats = nullptr,
-    std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt);
+    std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt,
+    VertexValueCache* cache = nullptr);
 
 }  // namespace clusterbake
