@@ -1,6 +1,7 @@
 #include "clusterbake/output_refinement.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -11,8 +12,7 @@
 namespace clusterbake {
 namespace {
 
-// A leaf of one output object and the output triangles that show it (one, or two to four
-// around hanging midpoints).
+// A leaf of one output object to gather at its centroid.
 struct Candidate {
     uint32_t element;
     uint32_t object;
@@ -37,7 +37,7 @@ OutputRefinementPass refine_for_output(RadiositySolution& solution, const Refine
     ElementHierarchy& elements = solution.elements;
     double h_area = 0.0, area = 0.0;
     for (const RefinedObject& r : mesh.objects)
-        for (size_t k = 0; k < r.triangles.size(); ++k) {
+        for (size_t k = 0; k < (r.irradiance.empty() ? 0 : r.triangles.size()); ++k) {
             float h = 0.0f;
             for (uint32_t v : r.triangles[k]) h += max_component(r.irradiance[v]);
             h_area += double(r.area[k]) * h / 3.0;
@@ -68,7 +68,8 @@ OutputRefinementPass refine_for_output(RadiositySolution& solution, const Refine
             const bool can_split = elements.is_surface(e) && elements.child_count(e) == 0 &&
                                    elements.level(e) + 1 < kMaxRefinedLevel;
             if (can_split && hi - lo > 2.0f * tolerance * std::max(lo, floor)) {
-                // The mesh's value at the centroid: from the leaf's triangle that holds it best.
+                // The mesh's value at the centroid, from the leaf's output triangle that holds it
+                // (one, or two to four around hanging midpoints).
                 const Vec3f x = elements.centroid(e);
                 float best = -INFINITY, value = 0.0f;
                 for (size_t j = i; j < end; ++j) {

@@ -16,13 +16,8 @@
 // gathered (VertexValueCache). The bake splits a copy of the solution's leaves: the gathers
 // keep reading the solution as solved.
 //
-// Measured on the furnished room at eps 0.01 (2 cores, 200 probes against a 4096-path
-// reference, the GLB's relative RMS error and the bake's seconds): without it 29.7%, 24.5 s;
-// tolerance 0.3, 1 pass 12.8%, 34.0 s; 2 passes 12.6%, 54.9 s; tolerance 0.5, 2 passes 14.4%,
-// 47.7 s. A tolerance of 0.05 split 363k of 541k leaves checked in 3 passes (834 s): the
-// vertex gathers' own noise (512 rays) is 2.6% at the median and 23% at the 90th percentile
-// between two seeds at those centroids, so a smaller tolerance splits on noise. The Cornell
-// box of ../shared (3.60%) and a sky-lit floor with blocks (1.64%) kept their GLB error.
+// The tolerance and one pass are chosen by measurement (docs/output_refinement.md): a smaller
+// tolerance splits on the gathers' own noise, a second pass costs more than it gains.
 #pragma once
 
 #include <cstddef>
