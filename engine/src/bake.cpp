@@ -283,6 +283,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         if (!refined) return refined.status();
         if (cancelled()) return kCancelledStatus;
         if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
+            begin("gather");
             const auto gather_start = Clock::now();
             std::optional<Clock::time_point> deadline;
             if (settings.max_seconds > 0.0)
@@ -358,6 +359,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                       " checked)";
             }
             gather_stage = {"gather", end == GatherEnd::kDone, seconds_since(gather_start), why};
+            begin("export");
         }
         // As in original mode: H and B are >= 0 by definition, so where the L2 fit undershoots
         // beside a sharp change the value is clamped to 0 (and counted).

@@ -9,11 +9,13 @@ namespace {
 
 struct StageShare {
     std::string_view name;
-    double share;  // of a whole bake, measured on mid-size scenes: the solve dominates
+    double share;  // of a whole bake with gathered vertex values, measured on mid-size scenes
 };
+// The furnished room at the default eps (the main job): solve 33 s, vertex gathers with output
+// refinement 39 s, the rest under 1 s. A bake with fitted values skips the gathers' share.
 constexpr StageShare kStages[] = {
-    {"import", 0.02},  {"hierarchy", 0.03}, {"visibility", 0.03}, {"solve", 0.82},
-    {"export", 0.05},  {"probes", 0.03},    {"preview", 0.02},
+    {"import", 0.02}, {"hierarchy", 0.03}, {"visibility", 0.03}, {"solve", 0.45},
+    {"gather", 0.40}, {"export", 0.04},    {"probes", 0.02},     {"preview", 0.01},
 };
 
 }  // namespace

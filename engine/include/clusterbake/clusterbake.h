@@ -244,7 +244,8 @@ std::span<const SettingKey> bake_setting_keys();
 // ---- progress --------------------------------------------------------------------------------
 
 // A bake's progress for pollers and progress bars, and its cancel switch. Thread-safe. Stages
-// in order: import, hierarchy, visibility, solve, export, probes, preview, done.
+// in order: import, hierarchy, visibility, solve, gather (gathered vertex values only), export,
+// probes, preview, done.
 struct ProgressSnapshot {
     std::string stage;          // the bake stage running
     std::string detail;         // the engine's sub-stage ("build", "refine", "sweep", ...)
