@@ -314,6 +314,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                 if (end != GatherEnd::kDone) break;
                 gathered.vertices = pass_stats.vertices;
                 gathered.gathers += pass_stats.gathers;
+                gathered.cached += pass_stats.cached;
                 output_splits += pending_splits;
                 if (pass == refinement.passes) break;
                 done_leaves = output;
@@ -356,7 +357,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                       number_text(seconds_since(gather_start)) + " s); " +
                       std::to_string(output_splits) + " leaves split where the mesh missed the "
                       "light at their centroid (" + std::to_string(output_candidates) +
-                      " checked)";
+                      " checked; " + std::to_string(gathered.cached) +
+                      " vertices of the rebuilt mesh kept their values)";
             }
             gather_stage = {"gather", end == GatherEnd::kDone, seconds_since(gather_start), why};
             begin("export");

@@ -3,9 +3,9 @@
 // A renderer interpolates the GLB's vertex values linearly over each triangle. Where the
 // irradiance inside a leaf is far from linear (light that fades within centimetres into the gap
 // behind a cabinet, a contact shadow) the gathered corners are right and everything between
-// them is wrong: measured on the furnished room, the back of a cabinet 2.5 cm from its wall
-// read 0.08 in the GLB where the path tracer gives 0.032, between corners gathered at 0.18
-// and 0.011. The solver's own refinement does not see this: it bounds each link's transport,
+// them is wrong: measured on the furnished room at eps 0.02, the back of a cabinet 2.5 cm from
+// its wall read 0.14 in the GLB where the path tracer gives 0.032, between corners gathered at
+// 0.18 and 0.011. The solver's own refinement does not see this: it bounds each link's transport,
 // not the shape of the light over a receiver, which only the gathers reveal.
 //
 // So after the vertex gathers, each output leaf whose corner values spread by more than
