@@ -317,7 +317,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                 gathered.cached += pass_stats.cached;
                 output_splits += pending_splits;
                 if (pass == refinement.passes) break;
-                done_leaves = output;
+                // Only a deadline can leave a pass unfinished and call for the leaves before it.
+                if (deadline) done_leaves = output;
                 const OutputRefinementPass split =
                     refine_for_output(output, *refined, gather, refinement);
                 output_candidates += split.candidates;

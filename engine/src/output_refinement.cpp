@@ -1,12 +1,14 @@
 #include "clusterbake/output_refinement.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
+#include <optional>
+#include <span>
 #include <vector>
 
 #include <tbb/parallel_for.h>
 
+#include "clusterbake/probes.h"
 #include "clusterbake/sampling.h"
 
 namespace clusterbake {
@@ -18,16 +20,6 @@ struct Candidate {
     uint32_t object;
     float interpolated;  // the mesh's H at the leaf's centroid, largest channel
 };
-
-// Barycentric weights of p in triangle (a, b, c), projected onto its plane.
-std::array<float, 3> barycentric(Vec3f p, Vec3f a, Vec3f b, Vec3f c) {
-    const Vec3f n = cross(b - a, c - a);
-    const float nn = dot(n, n);
-    if (!(nn > 0.0f)) return {1.0f / 3, 1.0f / 3, 1.0f / 3};
-    const float wa = dot(cross(c - b, p - b), n) / nn;
-    const float wb = dot(cross(a - c, p - c), n) / nn;
-    return {wa, wb, 1.0f - wa - wb};
-}
 
 }  // namespace
 
@@ -68,24 +60,9 @@ OutputRefinementPass refine_for_output(RadiositySolution& solution, const Refine
             const bool can_split = elements.is_surface(e) && elements.child_count(e) == 0 &&
                                    elements.level(e) + 1 < kMaxRefinedLevel;
             if (can_split && hi - lo > 2.0f * tolerance * std::max(lo, floor)) {
-                // The mesh's value at the centroid, from the leaf's output triangle that holds it
-                // (one, or two to four around hanging midpoints).
-                const Vec3f x = elements.centroid(e);
-                float best = -INFINITY, value = 0.0f;
-                for (size_t j = i; j < end; ++j) {
-                    const auto& t = r.triangles[order[j]];
-                    const std::array<float, 3> w =
-                        barycentric(x, r.vertices[t[0]].position, r.vertices[t[1]].position,
-                                    r.vertices[t[2]].position);
-                    const float inside = std::min({w[0], w[1], w[2]});
-                    if (inside > best) {
-                        best = inside;
-                        value = max_component(r.irradiance[t[0]] * w[0] +
-                                              r.irradiance[t[1]] * w[1] +
-                                              r.irradiance[t[2]] * w[2]);
-                    }
-                }
-                candidates.push_back({e, o, value});
+                const std::optional<Vec3f> value = refined_irradiance_at(
+                    r, std::span(order).subspan(i, end - i), to_double(elements.centroid(e)));
+                candidates.push_back({e, o, max_component(*value)});
             }
             i = end;
         }

@@ -253,43 +253,52 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
                                              const RadiositySolution& solution,
                                              const RefinedMesh& refined,
                                              const std::vector<Probe>& probes) {
-    // Refined triangles by the leaf they show: (object, triangle) pairs in CSR form.
+    // Refined triangles by the leaf they show, in CSR form; a leaf lies in one input triangle,
+    // so in one object.
     const size_t element_count = solution.elements.size();
-    std::vector<uint32_t> first(element_count + 1, 0);
-    for (const RefinedObject& object : refined.objects)
-        for (uint32_t e : object.element)
-            if (e < element_count) ++first[e + 1];
+    std::vector<uint32_t> first(element_count + 1, 0), object_of(element_count, 0);
+    for (uint32_t o = 0; o < refined.objects.size(); ++o)
+        for (uint32_t e : refined.objects[o].element)
+            if (e < element_count) {
+                ++first[e + 1];
+                object_of[e] = o;
+            }
     for (size_t e = 0; e < element_count; ++e) first[e + 1] += first[e];
-    std::vector<std::pair<uint32_t, uint32_t>> shown(first.back());
+    std::vector<uint32_t> shown(first.back());
     std::vector<uint32_t> fill(first.begin(), first.end() - 1);
-    for (uint32_t o = 0; o < refined.objects.size(); ++o) {
-        const RefinedObject& object = refined.objects[o];
+    for (const RefinedObject& object : refined.objects)
         for (uint32_t t = 0; t < object.element.size(); ++t)
-            if (object.element[t] < element_count) shown[fill[object.element[t]]++] = {o, t};
-    }
+            if (object.element[t] < element_count) shown[fill[object.element[t]]++] = t;
 
     return at_facing_points(scene, tree, probes, [&](size_t, const FacingPoint& hit) {
         const uint32_t leaf = leaf_element_at(solution.elements, hit.triangle, hit.point);
-        // The leaf's refined triangle that holds the point best (the largest smallest
-        // barycentric coordinate: inside if >= 0; the nearest when rounding puts it outside).
-        double best = -INFINITY;
-        Vec3f value{};
-        for (uint32_t k = first[leaf]; k < first[leaf + 1]; ++k) {
-            const RefinedObject& object = refined.objects[shown[k].first];
-            const std::array<uint32_t, 3>& v = object.triangles[shown[k].second];
-            const auto corner = [&](int c) { return to_double(object.vertices[v[c]].position); };
-            std::array<double, 3> w = barycentric(hit.point, corner(0), corner(1), corner(2));
-            const double inside = std::min({w[0], w[1], w[2]});
-            if (!(inside > best)) continue;
-            best = inside;
-            for (double& x : w) x = std::clamp(x, 0.0, 1.0);
-            const double sum = w[0] + w[1] + w[2];
-            value = {};
-            for (int c = 0; c < 3; ++c)
-                value += max(object.irradiance[v[c]], Vec3f{}) * float(w[c] / sum);
-        }
-        return best == -INFINITY ? std::nullopt : std::optional<Vec3f>(value);
+        return refined_irradiance_at(
+            refined.objects[object_of[leaf]],
+            std::span(shown).subspan(first[leaf], first[leaf + 1] - first[leaf]), hit.point);
     });
+}
+
+std::optional<Vec3f> refined_irradiance_at(const RefinedObject& object,
+                                           std::span<const uint32_t> triangles,
+                                           const Vec3d& point) {
+    // The triangle that holds the point best: the largest smallest barycentric coordinate
+    // (inside if >= 0; the nearest when rounding puts it outside).
+    double best = -INFINITY;
+    Vec3f value{};
+    for (const uint32_t t : triangles) {
+        const std::array<uint32_t, 3>& v = object.triangles[t];
+        const auto corner = [&](int c) { return to_double(object.vertices[v[c]].position); };
+        std::array<double, 3> w = barycentric(point, corner(0), corner(1), corner(2));
+        const double inside = std::min({w[0], w[1], w[2]});
+        if (!(inside > best)) continue;
+        best = inside;
+        for (double& x : w) x = std::clamp(x, 0.0, 1.0);
+        const double sum = w[0] + w[1] + w[2];
+        value = {};
+        for (int c = 0; c < 3; ++c)
+            value += max(object.irradiance[v[c]], Vec3f{}) * float(w[c] / sum);
+    }
+    return best == -INFINITY ? std::nullopt : std::optional<Vec3f>(value);
 }
 
 std::string format_probe_values(const std::vector<Vec3f>& irradiance) {

@@ -16,6 +16,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -99,6 +100,13 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
                                              const RadiositySolution& solution,
                                              const RefinedMesh& refined,
                                              const std::vector<Probe>& probes);
+
+// The irradiance `object` shows at `point` of a leaf whose refined triangles are `triangles`:
+// its vertex values (below 0 read as 0) interpolated over the one that holds the point best.
+// Empty when `triangles` is.
+std::optional<Vec3f> refined_irradiance_at(const RefinedObject& object,
+                                           std::span<const uint32_t> triangles,
+                                           const Vec3d& point);
 
 // The OUT.csv text: "Hr,Hg,Hb\n" per value with 9 significant digits; "nan,nan,nan" for a value
 // with a NaN channel.
