@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <numeric>
 #include <string>
 #include <utility>
 #include <vector>
@@ -256,9 +257,22 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     begin("export");
     start = Clock::now();
     const bool radiance = settings.output == BakeSettings::Output::kRadiance;
-    const std::vector<uint32_t> sides =
-        output_sides(hierarchy.two_sided, solution->triangle_irradiances());
+    // Each side of a double-sided surface on its own (refined mesh), or one side per input
+    // triangle, the brighter (two_sided.h).
+    const bool both_sides = settings.mesh == BakeSettings::Mesh::kRefined &&
+                            settings.double_sided == BakeSettings::DoubleSided::kBoth &&
+                            hierarchy.two_sided.twins() > 0;
+    std::vector<uint32_t> sides, back_sides;
+    if (both_sides) {
+        sides.resize(hierarchy.two_sided.twin.size());
+        std::iota(sides.begin(), sides.end(), 0u);
+        back_sides = hierarchy.two_sided.twin;
+        report.output_back_sides = hierarchy.two_sided.twins();
+    } else {
+        sides = output_sides(hierarchy.two_sided, solution->triangle_irradiances());
+    }
     const std::vector<uint32_t> output_element = root_elements(solution->elements, sides);
+    const std::vector<uint32_t> back_element = root_elements(solution->elements, back_sides);
     ExportOptions export_options;
     export_options.output =
         radiance ? ExportOptions::Output::kRadiance : ExportOptions::Output::kLighting;
@@ -279,7 +293,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     StageReport gather_stage{"gather", false, 0.0,
                              "the vertex values are L2-fitted to the leaves (vertex_values: fit)"};
     if (settings.mesh == BakeSettings::Mesh::kRefined) {
-        Expected<RefinedMesh> refined = build_refined_mesh(scene, *solution, output_element);
+        Expected<RefinedMesh> refined =
+            build_refined_mesh(scene, *solution, output_element, back_element);
         if (!refined) return refined.status();
         if (cancelled()) return kCancelledStatus;
         if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
@@ -308,7 +323,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             GatherEnd end = GatherEnd::kDone;
             for (int pass = 0;; ++pass) {
                 VertexGatherStats pass_stats;
-                end = gather_vertex_values(output, output_element, gather, *refined, engine,
+                end = gather_vertex_values(output, gather, *refined, engine,
                                            &pass_stats, deadline,
                                            refinement.passes > 0 ? &cache : nullptr);
                 if (end != GatherEnd::kDone) break;
@@ -325,7 +340,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                 pending_splits = split.split;
                 if (split.split == 0 || cancelled()) break;
                 done = std::move(*refined);
-                Expected<RefinedMesh> again = build_refined_mesh(scene, output, output_element);
+                Expected<RefinedMesh> again =
+                    build_refined_mesh(scene, output, output_element, back_element);
                 if (!again) return again.status();
                 refined = std::move(again);
             }
@@ -385,7 +401,11 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                      " triangles (crack-free: " + std::to_string(refined->balance_splits) +
                      " balance splits, " + std::to_string(refined->anchored_leaves) +
                      " anchored leaves; " + std::to_string(refined->split_vertices) +
-                     " vertices split where the light jumps); " + gather_stage.why;
+                     " vertices split where the light jumps; " +
+                     (both_sides ? std::to_string(report.output_back_sides) +
+                                       " double-sided triangles output on both sides"
+                                 : std::string("one side per input triangle")) +
+                     "); " + gather_stage.why;
         if (want_preview) {
             RefinedWorldScene world = refined_world_scene(scene, *refined);
             preview_corners = radiance_corners(world.scene, world.irradiance);
@@ -445,7 +465,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             result.probe_irradiance_output =
                 evaluate_probes_on_refined_mesh(solver, hierarchy.tree,
                                                 output_leaves ? *output_leaves : *solution,
-                                                *refined_mesh, settings.probes)
+                                                *refined_mesh, settings.probes,
+                                                other_sides(hierarchy.two_sided))
                     .irradiance;
             why += "; also read off the output mesh";
         }
@@ -500,7 +521,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     report.peak_rss_mb = peak_rss_mb();
     report.seconds = imported.seconds + hierarchy.info.load_seconds +
                      hierarchy.info.build_seconds + seconds_since(total_start);
-    result.output_side = sides;
+    result.output_side = std::move(sides);
+    result.output_back_side = std::move(back_sides);
     begin("done");
     return result;
 }

@@ -35,6 +35,9 @@ std::string report_json(const BakeReport& r, int indent) {
     out["mesh"] = s.mesh == BakeSettings::Mesh::kRefined ? "refined" : "original";
     out["sharp"] = s.sharp;
     out["output_refinement"] = s.output_refinement;
+    out["double_sided"] =
+        s.double_sided == BakeSettings::DoubleSided::kBrighter ? "brighter" : "both";
+    out["output_back_sides"] = r.output_back_sides;
     out["double_sided_twins"] = r.double_sided_twins;
     out["enclosed_back_sides"] = r.enclosed_back_sides;
     out["punctual_lights"] = r.punctual_lights;

@@ -20,6 +20,7 @@ constexpr SettingKey kKeys[] = {
     {"vertex_values", "string", "\"gather\"", "\"gather\" | \"fit\""},
     {"vertex_rays", "integer", "512", "[1, 65536]"},
     {"output_refinement", "boolean", "true", ""},
+    {"double_sided", "string", "\"both\"", "\"both\" | \"brighter\""},
     {"output", "string", "\"lighting\"", "\"lighting\" | \"radiance\""},
     {"exposure", "number", "1", "(0, 1e30]"},
     {"threads", "integer", "0", "[0, 1024], 0 = all"},
@@ -189,6 +190,9 @@ Status parse_key(const std::string& key, const json& v, BakeOptions& o) {
         return choice(v, key, {"gather", "fit"},
                       {S::VertexValues::kGather, S::VertexValues::kFit}, s.vertex_values);
     if (key == "vertex_rays") return set_int(s.vertex_rays, 1, 65536);
+    if (key == "double_sided")
+        return choice(v, key, {"both", "brighter"},
+                      {S::DoubleSided::kBoth, S::DoubleSided::kBrighter}, s.double_sided);
     if (key == "output")
         return choice(v, key, {"lighting", "radiance"},
                       {S::Output::kLighting, S::Output::kRadiance}, s.output);

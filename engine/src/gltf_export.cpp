@@ -86,7 +86,7 @@ Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& 
     AttributeWriter writer(doc, bin);
     RefinedGeometryWriter geometry(doc, bin, writer);
     const MirrorTest mirror(doc);
-    std::set<PrimKey> baked;
+    std::set<PrimKey> baked, both_sides;
     for (const auto& [node, objects] : objects_of_node) {
         const size_t mesh = refs[objects[0]].mesh;
         size_t target = mesh;
@@ -108,6 +108,7 @@ Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& 
                     !s)
                     return s;
                 ++result.refined_primitives;
+                if (bake.refined->has_back_side()) both_sides.insert({target, refs[o].primitive});
             }
             const std::vector<Vec3f>& q = options.output == ExportOptions::Output::kRadiance
                                               ? *bake.radiosity
@@ -129,6 +130,7 @@ Expected<ExportResult> export_impl(std::span<const uint8_t> bytes, const Scene& 
     }
     if (options.unlit)
         if (Status s = make_baked_materials_unlit(doc, baked, &result); !s) return s;
+    if (Status s = make_materials_single_sided(doc, both_sides, &result); !s) return s;
 
     if (!bin.empty()) {
         if (!doc.contains("buffers") || !doc["buffers"].is_array() || doc["buffers"].empty())

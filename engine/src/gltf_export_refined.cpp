@@ -146,6 +146,11 @@ Expected<size_t> RefinedGeometryWriter::attribute(const json& value, const std::
             x[0] = dir.x, x[1] = dir.y, x[2] = dir.z;
             if (name == "TANGENT" && m == 4) x[3] = d.value(nearest, 3);
         }
+        // A back side's frame is the front's turned around: normal, tangent and bitangent
+        // negated, so the handedness flips too (bitangent = cross(normal, tangent) w).
+        if (v.back && (name == "NORMAL" || name == "TANGENT"))
+            for (size_t c = 0; c < std::min<size_t>(m, target ? 3 : 4); ++c)
+                out[i * m + c] = -out[i * m + c];
     }
     const size_t accessor = writer_.add_floats(out, d.type.get<std::string>().c_str(), m);
     if (name == "POSITION") {

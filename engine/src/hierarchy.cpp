@@ -24,6 +24,9 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 const HierarchyInfo& info(const Hierarchy& hierarchy) { return hierarchy.info; }
 const ClusterTree& cluster_tree(const Hierarchy& hierarchy) { return hierarchy.tree; }
 const Scene& solver_scene(const Hierarchy& hierarchy) { return hierarchy.two_sided.scene; }
+const std::vector<uint32_t>& twin_triangles(const Hierarchy& hierarchy) {
+    return hierarchy.two_sided.twin;
+}
 
 std::string hierarchy_file_name(uint64_t key) { return hex64(key) + ".cbh"; }
 

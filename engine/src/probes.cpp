@@ -252,7 +252,8 @@ ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
 ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTree& tree,
                                              const RadiositySolution& solution,
                                              const RefinedMesh& refined,
-                                             const std::vector<Probe>& probes) {
+                                             const std::vector<Probe>& probes,
+                                             std::span<const uint32_t> other_side) {
     // Refined triangles by the leaf they show, in CSR form; a leaf lies in one input triangle,
     // so in one object.
     const size_t element_count = solution.elements.size();
@@ -271,7 +272,10 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
             if (object.element[t] < element_count) shown[fill[object.element[t]]++] = t;
 
     return at_facing_points(scene, tree, probes, [&](size_t, const FacingPoint& hit) {
-        const uint32_t leaf = leaf_element_at(solution.elements, hit.triangle, hit.point);
+        uint32_t leaf = leaf_element_at(solution.elements, hit.triangle, hit.point);
+        if (first[leaf] == first[leaf + 1] && hit.triangle < other_side.size() &&
+            other_side[hit.triangle] != 0xffffffffu)
+            leaf = leaf_element_at(solution.elements, other_side[hit.triangle], hit.point);
         return refined_irradiance_at(
             refined.objects[object_of[leaf]],
             std::span(shown).subspan(first[leaf], first[leaf + 1] - first[leaf]), hit.point);
@@ -323,16 +327,24 @@ Status write_probe_values(const std::string& path, const std::vector<Vec3f>& irr
         path, std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
 }
 
-std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides, int count,
+std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides,
+                                const std::vector<uint32_t>& back_sides, int count,
                                 uint64_t seed) {
-    std::vector<double> cumulative(scene.triangle_count());
+    // Entries [0, n) are the output sides, [n, 2n) the back sides also output: with no back
+    // side output, the draws are those over the first n alone.
+    const size_t n = scene.triangle_count();
+    std::vector<double> cumulative(2 * n);
     double total = 0.0;
     for (int pass = 0; pass < 2 && !(total > 0.0); ++pass) {
         total = 0.0;
-        for (size_t t = 0; t < cumulative.size(); ++t) {
+        for (size_t i = 0; i < cumulative.size(); ++i) {
+            const size_t t = i % n;
+            const bool present =
+                i < n || (!back_sides.empty() && back_sides[t] != 0xffffffffu);
             const Vec3f le = scene.materials[scene.material[t]].emission;
             const bool emissive = std::max({le.x, le.y, le.z}) > 0.0f;
-            cumulative[t] = total += (pass == 0 && emissive) ? 0.0 : double(scene.area[t]);
+            cumulative[i] = total +=
+                (!present || (pass == 0 && emissive)) ? 0.0 : double(scene.area[t]);
         }
     }
     std::vector<Probe> probes;
@@ -340,15 +352,17 @@ std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>&
     Pcg32 rng(seed, /*stream=*/1);
     while (int(probes.size()) < count) {
         const double u = rng.next_double() * total;
-        const uint32_t t = uint32_t(
+        const size_t i =
             std::min<size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), u) -
                                  cumulative.begin(),
-                             cumulative.size() - 1));
+                             cumulative.size() - 1);
+        const uint32_t t = uint32_t(i % n);
         const TriangleSample w = uniform_triangle_sample(rng.next_double(), rng.next_double());
         const Triangle tri{scene.p0[t], scene.p1[t], scene.p2[t]};
         const Vec3f x = tri.point(w.w0, w.w1, w.w2);
-        const Vec3f n = sides[t] == t ? scene.normal[t] : -scene.normal[t];
-        probes.push_back({to_double(x), to_double(n)});
+        const bool front = i < n && sides[t] == t;
+        const Vec3f normal = front ? scene.normal[t] : -scene.normal[t];
+        probes.push_back({to_double(x), to_double(normal)});
     }
     return probes;
 }

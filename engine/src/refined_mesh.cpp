@@ -74,6 +74,7 @@ struct VertexKeyHash {
 };
 
 class ObjectRefiner {
+    // Over the triangles of one object, the side given by `roots` (kNoBackSide: none there).
 public:
     ObjectRefiner(const Scene& scene, const ElementHierarchy& elements,
                   std::span<const uint32_t> roots, std::span<const Vec3f> irradiance,
@@ -88,6 +89,8 @@ public:
         for (uint32_t i = 0; i < count; ++i) {
             const uint32_t t = first + i;
             Triangle& tri = triangles_[i];
+            tri.present = roots_[t] != kNoBackSide;
+            if (!tri.present) continue;
             tri.source = scene_.source_vertices[t];
             tri.world = {to_double(scene_.p0[t]), to_double(scene_.p1[t]),
                          to_double(scene_.p2[t])};
@@ -137,6 +140,7 @@ public:
     Status triangulate(RefinedObject* out, size_t* anchored) {
         std::vector<Query> queries;
         for (uint32_t i = 0; i < triangles_.size(); ++i) {
+            if (!triangles_[i].present) continue;
             const uint32_t t = object_.first_triangle + i;
             std::vector<uint32_t> stack = {triangles_[i].root};
             size_t before = out->triangles.size();
@@ -170,6 +174,7 @@ private:
     struct Triangle {
         std::array<uint32_t, 3> source{};
         std::array<Vec3d, 3> world{};
+        bool present = true;  // false: the side built has no surface here (kNoBackSide)
         bool indexed = false;
         uint32_t root = 0;                       // its root cell
         std::array<uint32_t, 3> order{};         // root cell corner k = input corner order[k]
@@ -328,7 +333,7 @@ private:
     void link_edges() {
         for (uint32_t i = 0; i < triangles_.size(); ++i) {
             const Triangle& tri = triangles_[i];
-            if (!tri.indexed) continue;
+            if (!tri.present || !tri.indexed) continue;
             for (uint32_t k = 0; k < 3; ++k) {
                 const uint32_t a = tri.source[(k + 1) % 3], b = tri.source[(k + 2) % 3];
                 edge_refs_.push_back(
@@ -528,6 +533,24 @@ size_t split_vertices_at_jumps(RefinedObject& out, std::span<const Vec3f> values
     return copies;
 }
 
+// Appends the back side `back` to `out`: its vertices marked as such, its triangles wound the
+// other way, so that they face where the back side faces.
+void append_back_side(RefinedObject&& back, RefinedObject& out) {
+    const uint32_t offset = uint32_t(out.vertices.size());
+    for (RefinedVertex& v : back.vertices) {
+        v.back = true;
+        out.vertices.push_back(v);
+    }
+    for (const std::array<uint32_t, 3>& t : back.triangles)
+        out.triangles.push_back({t[0] + offset, t[2] + offset, t[1] + offset});
+    auto append = [](auto& to, const auto& from) { to.insert(to.end(), from.begin(), from.end()); };
+    append(out.source_triangle, back.source_triangle);
+    append(out.element, back.element);
+    append(out.level, back.level);
+    append(out.area, back.area);
+    out.subdivided = true;  // the primitive's own geometry has no back triangles
+}
+
 }  // namespace
 
 uint32_t RefinedVertex::nearest_source() const {
@@ -535,6 +558,11 @@ uint32_t RefinedVertex::nearest_source() const {
     for (size_t k = 1; k < 3; ++k)
         if (weight[k] > weight[best]) best = k;
     return source[best];
+}
+
+bool RefinedObject::has_back_side() const {
+    return std::any_of(vertices.begin(), vertices.end(),
+                       [](const RefinedVertex& v) { return v.back; });
 }
 
 size_t RefinedMesh::triangle_count() const {
@@ -552,10 +580,20 @@ size_t RefinedMesh::vertex_count() const {
 Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const ElementHierarchy& elements,
                                          std::span<const uint32_t> root_element_of_triangle,
                                          std::span<const Vec3f> irradiance,
-                                         std::span<const Vec3f> radiosity) {
+                                         std::span<const Vec3f> radiosity,
+                                         std::span<const uint32_t> back_root_element_of_triangle) {
     if (root_element_of_triangle.size() != scene.triangle_count())
         return invalid("root_element_of_triangle: " +
                        std::to_string(root_element_of_triangle.size()) +
+                       " entries for a scene of " + std::to_string(scene.triangle_count()) +
+                       " triangles");
+    if (std::find(root_element_of_triangle.begin(), root_element_of_triangle.end(),
+                  kNoBackSide) != root_element_of_triangle.end())
+        return invalid("root_element_of_triangle: every triangle needs a front side");
+    if (!back_root_element_of_triangle.empty() &&
+        back_root_element_of_triangle.size() != scene.triangle_count())
+        return invalid("back_root_element_of_triangle: " +
+                       std::to_string(back_root_element_of_triangle.size()) +
                        " entries for a scene of " + std::to_string(scene.triangle_count()) +
                        " triangles");
     if (irradiance.size() != elements.size())
@@ -579,6 +617,20 @@ Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const ElementHierar
         mesh.balance_splits += refiner.balance();
         RefinedObject& out = mesh.objects[o];
         if (Status s = refiner.triangulate(&out, &mesh.anchored_leaves); !s) return s;
+        const auto backs = back_root_element_of_triangle.empty()
+                               ? back_root_element_of_triangle
+                               : back_root_element_of_triangle.subspan(obj.first_triangle,
+                                                                       obj.triangle_count);
+        if (std::any_of(backs.begin(), backs.end(),
+                        [](uint32_t e) { return e != kNoBackSide; })) {
+            ObjectRefiner back(scene, elements, back_root_element_of_triangle, irradiance,
+                               radiosity, o);
+            if (Status s = back.build_trees(); !s) return s;
+            mesh.balance_splits += back.balance();
+            RefinedObject back_side;
+            if (Status s = back.triangulate(&back_side, &mesh.anchored_leaves); !s) return s;
+            append_back_side(std::move(back_side), out);
+        }
         if (out.triangles.empty()) continue;
         if (out.subdivided)
             mesh.split_vertices += split_vertices_at_jumps(out, irradiance, jump_floor);
@@ -604,16 +656,19 @@ Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const ElementHierar
 }
 
 Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const RadiositySolution& solution,
-                                         std::span<const uint32_t> root_element_of_triangle) {
+                                         std::span<const uint32_t> root_element_of_triangle,
+                                         std::span<const uint32_t> back_root_element_of_triangle) {
     return build_refined_mesh(scene, solution.elements, root_element_of_triangle,
-                              solution.irradiance, solution.radiosity);
+                              solution.irradiance, solution.radiosity,
+                              back_root_element_of_triangle);
 }
 
 std::vector<uint32_t> root_elements(const ElementHierarchy& elements,
                                     std::span<const uint32_t> triangles) {
     std::vector<uint32_t> roots(triangles.size());
     for (size_t i = 0; i < triangles.size(); ++i)
-        roots[i] = elements.element_of_triangle(triangles[i]);
+        roots[i] = triangles[i] == kNoBackSide ? kNoBackSide
+                                               : elements.element_of_triangle(triangles[i]);
     return roots;
 }
 

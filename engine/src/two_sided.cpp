@@ -45,4 +45,12 @@ std::vector<uint32_t> output_sides(const TwoSidedScene& two_sided,
     return side;
 }
 
+std::vector<uint32_t> other_sides(const TwoSidedScene& two_sided) {
+    std::vector<uint32_t> other(two_sided.scene.triangle_count());
+    const size_t n = two_sided.twin.size();
+    for (uint32_t t = 0; t < other.size(); ++t)
+        other[t] = t < n ? two_sided.twin[t] : two_sided.source_triangle[t];
+    return other;
+}
+
 }  // namespace clusterbake

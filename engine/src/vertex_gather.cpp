@@ -44,17 +44,18 @@ Adjacency adjacency(const RefinedObject& r) {
     return a;
 }
 
-// Whether each vertex shares its position with another vertex of the object (a copy made where
-// the light jumps).
+// Whether each vertex shares its position with another vertex of the same side of the object
+// (a copy made where the light jumps).
 std::vector<uint8_t> shared_positions(const RefinedObject& r) {
     std::vector<uint32_t> order(r.vertices.size());
     for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
     auto key = [&](uint32_t v) {
         const Vec3f& p = r.vertices[v].position;
-        std::array<uint32_t, 3> bits;
+        std::array<uint32_t, 4> bits;
         std::memcpy(bits.data(), &p.x, 4);
         std::memcpy(bits.data() + 1, &p.y, 4);
         std::memcpy(bits.data() + 2, &p.z, 4);
+        bits[3] = r.vertices[v].back;
         return bits;
     };
     std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key(a) < key(b); });
@@ -73,7 +74,7 @@ size_t VertexValueCache::KeyHash::operator()(const Key& k) const {
         std::memcpy(&w, &k.weight[size_t(i)], sizeof w);
         h = mix_bits(h ^ k.source[size_t(i)]) ^ mix_bits(w + uint64_t(i));
     }
-    return size_t(h);
+    return size_t(h ^ uint64_t(k.back));
 }
 
 const VertexValueCache::Values* VertexValueCache::find(size_t object,
@@ -104,8 +105,7 @@ FinalGatherSettings vertex_gather_settings(int rays) {
     return s;
 }
 
-GatherEnd gather_vertex_values(const RadiositySolution& solution,
-                               std::span<const uint32_t> output_element, const FinalGather& gather,
+GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGather& gather,
                                RefinedMesh& mesh, const Progress* progress,
                                VertexGatherStats* stats,
                                std::optional<std::chrono::steady_clock::time_point> deadline,
@@ -158,8 +158,7 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution,
                 planes.clear();
                 for (uint32_t k = adjacent.first[v]; k < adjacent.first[v + 1]; ++k) {
                     const uint32_t i = adjacent.triangles[k];
-                    const uint32_t st =
-                        solution.elements.triangle(output_element[r.source_triangle[i]]);
+                    const uint32_t st = solution.elements.triangle(r.element[i]);
                     const Vec3f n = solver.normal[st];
                     auto same = std::find_if(planes.begin(), planes.end(), [&](const Plane& p) {
                         return dot(solver.normal[p.triangle], n) > kSamePlane;

@@ -33,6 +33,7 @@ constexpr std::string_view kUsage =
     "usage: clusterbake bake SCENE -o OUT.glb [--eps X] [--oracle error|bf] [--no-sharp]\n"
     "                        [--mesh refined|original] [--vertex-values gather|fit]\n"
     "                        [--vertex-rays N] [--no-output-refinement]\n"
+    "                        [--double-sided both|brighter]\n"
     "                        [--output lighting|radiance]\n"
     "                        [--emission NAME=R,G,B]... [--emission-scale R,G,B]\n"
     "                        [--sky R,G,B] [--sky-exr FILE] [--exposure X] [--threads N]\n"
@@ -60,6 +61,10 @@ constexpr std::string_view kUsage =
     "                    with gathered vertex values, a leaf whose light inside is far from\n"
     "                    what its corners interpolate (gathered at its centroid) is split\n"
     "                    once and its new vertices gathered (output_refinement.h)\n"
+    "  --double-sided    a doubleSided material's surfaces: both = each side carries its own\n"
+    "                    light, as two oppositely wound copies with the material made\n"
+    "                    single-sided (default; refined mesh); brighter = one copy, with the\n"
+    "                    side that receives more light, shown on both sides\n"
     "  --output          what COLOR_0 shows: lighting = H / pi (default; baseColor x COLOR_0 is\n"
     "                    the reflected radiance), radiance = B / pi (the final look)\n"
     "  --emission        set the emitted radiance Le (glTF nits, linear RGB) of every material\n"
@@ -95,6 +100,7 @@ struct Options {
     RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
     bool sharp = true;  // --no-sharp: RadiositySettings::ignore_sharp_changes
     bool output_refinement = true;  // --no-output-refinement
+    BakeSettings::DoubleSided double_sided = BakeSettings::DoubleSided::kBoth;
     std::string mesh = "refined";
     BakeSettings::VertexValues vertex_values = BakeSettings::VertexValues::kGather;
     int vertex_rays = BakeSettings{}.vertex_rays;
@@ -132,6 +138,7 @@ Expected<Options> parse(Args& args) {
             (arg == "--preview" ? o.preview : o.preview_exr) = *v;
         } else if (arg == "-o" || arg == "--eps" || arg == "--output" || arg == "--exposure" ||
                    arg == "--oracle" || arg == "--mesh" || arg == "--vertex-values" ||
+                   arg == "--double-sided" ||
                    arg == "--vertex-rays" || arg == "--max-seconds" || arg == "--threads" ||
                    arg == "--cache-dir" || arg == "--report" || arg == "--probes" ||
                    arg == "--probes-out") {
@@ -175,6 +182,13 @@ Expected<Options> parse(Args& args) {
                     return Status(StatusCode::kInvalidInput,
                                   "--oracle: expected error or bf, got '" + *v + "'");
                 }
+            }
+            if (arg == "--double-sided") {
+                if (*v != "both" && *v != "brighter")
+                    return Status(StatusCode::kInvalidInput,
+                                  "--double-sided: expected both or brighter, got '" + *v + "'");
+                o.double_sided = *v == "both" ? BakeSettings::DoubleSided::kBoth
+                                              : BakeSettings::DoubleSided::kBrighter;
             }
             if (arg == "--mesh") {
                 if (*v != "refined" && *v != "original")
@@ -250,6 +264,7 @@ BakeSettings bake_settings_of(const Options& o, std::vector<Probe> probes) {
                                                           : BakeSettings::Oracle::kError;
     s.sharp = o.sharp;
     s.output_refinement = o.output_refinement;
+    s.double_sided = o.double_sided;
     s.mesh = o.mesh == "refined" ? BakeSettings::Mesh::kRefined : BakeSettings::Mesh::kOriginal;
     s.vertex_values = o.vertex_values;
     s.vertex_rays = o.vertex_rays;

@@ -52,10 +52,10 @@ constexpr std::string_view kUsageHead =
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
     "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
     "                    bf, isotropic, jacobi, quadratic, no_sharp, fit,\n"
-    "                    no_output_refinement (report.md\n"
+    "                    no_output_refinement, brighter_side (report.md\n"
     "                    says what each is)\n"
-    "  --probes          probe points, uniform by area over the non-emissive triangles, on the\n"
-    "                    side the bake outputs (default 200)\n"
+    "  --probes          probe points, uniform by area over the non-emissive surfaces the bake\n"
+    "                    outputs, both sides of a double-sided one (default 200)\n"
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
     "                    own curve traces 16, 64, 256, ... paths (powers of 4 up to a\n"
     "                    quarter of this)\n"
@@ -109,6 +109,8 @@ struct Method {
     bool fit = false;
     // The product's solve, its output without output refinement.
     bool no_output_refinement = false;
+    // The product's solve, its output one side per double-sided triangle (the brighter).
+    bool brighter_side = false;
     // Set for a method that changes only the output: its line, of baked values only (its
     // gathered probes are the product's).
     const char* baked_line = nullptr;
@@ -116,6 +118,7 @@ struct Method {
     void apply(BakeSettings& s) const {
         if (fit) s.vertex_values = BakeSettings::VertexValues::kFit;
         if (no_output_refinement) s.output_refinement = false;
+        if (brighter_side) s.double_sided = BakeSettings::DoubleSided::kBrighter;
         s.oracle = oracle;
         s.cluster_transfer = transfer;
         s.iteration = iteration;
@@ -159,14 +162,21 @@ const Method kMethods[] = {
             "vertices, read off the output mesh like error_baked (the line fit_baked)",
      BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
      BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
-     false, true, false, kFitLine},
+     false, true, false, false, kFitLine},
     {"no_output_refinement",
      "the product's solve and gathered vertex values on the solver's leaves alone, without "
      "output refinement (bake --no-output-refinement), read off the output mesh like "
      "error_baked (the line no_output_refinement_baked)",
      BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
      BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
-     false, false, true, "no_output_refinement_baked"},
+     false, false, true, false, "no_output_refinement_baked"},
+    {"brighter_side",
+     "the product's solve with one side per double-sided triangle in its output, the one that "
+     "receives more light, shown on both sides (bake --double-sided brighter), read off the "
+     "output mesh like error_baked (the line brighter_side_baked)",
+     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
+     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
+     false, false, false, true, "brighter_side_baked"},
 };
 
 // The name of a method's rows: its own, or its baked line for a method of the output alone.
@@ -290,7 +300,7 @@ double stage_seconds(const BakeReport& report, std::initializer_list<std::string
 // carries at the probes too, timed with the export instead of the gather.
 Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, double eps,
                     const Method& method, bool as_baked, std::vector<Probe>& probes,
-                    const std::function<std::vector<Probe>(const std::vector<uint32_t>&)>& place,
+                    const std::function<std::vector<Probe>(const BakeResult&)>& place,
                     BakeProgress& progress) {
     BakeSettings settings;
     settings.eps = eps;
@@ -305,7 +315,7 @@ Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, dou
     if (probes.empty()) {
         Expected<BakeResult> first = run();
         if (!first) return first.status();
-        probes = place(first->output_side);
+        probes = place(*first);
     }
     settings.probes = probes;
     settings.probes_on_output = as_baked;
@@ -719,8 +729,8 @@ int run_report(Args& args, int argc, char** argv) {
     // every bake is evaluated at the same probes.
     std::vector<Row> rows;
     std::vector<Probe> probes;
-    const auto place = [&](const std::vector<uint32_t>& sides) {
-        return place_probes(scene, sides, o.probes, o.seed);
+    const auto place = [&](const BakeResult& first) {
+        return place_probes(scene, first.output_side, first.output_back_side, o.probes, o.seed);
     };
     std::vector<std::string> skipped;
     std::vector<const Method*> methods;
@@ -886,7 +896,7 @@ int run_report(Args& args, int argc, char** argv) {
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
     constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
                                 {255, 127, 14}, {227, 119, 194}, {188, 189, 34},
-                                {23, 190, 207}};
+                                {23, 190, 207}, {174, 199, 232}};
     static_assert(std::size(kColors) >= std::size(kMethods), "a colour per method");
     std::vector<PlotSeries> series;
     for (const Method& method : kMethods) {

@@ -147,9 +147,10 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
             EXPECT_LT(std::strtod(f[3].c_str(), nullptr), 1.0);
         }
     }
-    EXPECT_EQ(rows, 19u);
+    EXPECT_EQ(rows, 21u);
     for (const char* method : {"error", "error_baked", "bf", "isotropic", "jacobi", "quadratic",
-                               "no_sharp", "fit_baked", "no_output_refinement_baked"})
+                               "no_sharp", "fit_baked", "no_output_refinement_baked",
+                               "brighter_side_baked"})
         EXPECT_EQ(per_method[method], 2) << method;
     EXPECT_EQ(per_method["reference_spp_16"], 1);
 
@@ -157,7 +158,7 @@ TEST_F(CliReportTest, CornellBoxSmallRun) {
     const std::vector<std::string> probe_lines = split(read_text(out / "probes.csv"), '\n');
     ASSERT_GE(probe_lines.size(), 41u);
     const std::vector<std::string> columns = split(probe_lines[0], ',');
-    ASSERT_EQ(columns.size(), 10u + 19u);
+    ASSERT_EQ(columns.size(), 10u + 21u);
     EXPECT_EQ(probe_lines[0].substr(0, 61),
               "probe,x,y,z,nx,ny,nz,excluded,reference_h,reference_se,error@");
     EXPECT_EQ(columns[10], "error@0.3");

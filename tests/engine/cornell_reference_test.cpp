@@ -64,7 +64,7 @@ TEST(CornellReference, SolverMatchesThePathTracer) {
     const std::vector<uint32_t> sides =
         output_sides(s->two_sided, solution.triangle_irradiances());
     constexpr int kProbes = 300;
-    const std::vector<Probe> probes = place_probes(s->scene, sides, kProbes, 2026);
+    const std::vector<Probe> probes = place_probes(s->scene, sides, {}, kProbes, 2026);
     const FinalGather gather(s->solved->scene, solution, s->solved->visibility.get(), nullptr);
     const ProbeResults ours =
         evaluate_probes(s->solved->scene, s->solved->tree, solution, probes, &gather);

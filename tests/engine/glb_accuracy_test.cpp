@@ -40,9 +40,11 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// A bake of `imported` (default `settings` unless given) with `count` probes uniform by area over its input triangles
-// (place_probes, `seed`), each on the side the bake outputs, and their values on the in-memory
-// output mesh.
+// A bake of `imported` (default `settings` unless given) with `count` probes uniform by area over
+// the surfaces a viewer of it sees (place_probes, `seed`): the front of every input triangle and
+// the back of every double-sided one that is not enclosed (its twin, known before the solve),
+// and their values on the in-memory output mesh. With double_sided "both" those are the sides
+// the bake outputs; with "brighter" a back probe reads the side output there.
 struct BakedWithProbes {
     BakeResult result;
     std::vector<Probe> probes;          // on the output sides
@@ -53,37 +55,29 @@ struct BakedWithProbes {
 std::optional<BakedWithProbes> bake_with_probes(const ImportedScene& imported,
                                                 const Lighting& lighting, int count,
                                                 uint64_t seed, BakeSettings settings = {}) {
-    // Which side is output is known only after the solve, and place_probes draws the same
-    // positions whatever the sides: so the bake gets every position facing both ways, and the
-    // side the bake output is kept afterwards.
-    const Scene& scene = imported.scene;
-    std::vector<uint32_t> fronts(scene.triangle_count());
-    for (uint32_t t = 0; t < fronts.size(); ++t) fronts[t] = t;
-    const std::vector<Probe> front = place_probes(scene, fronts, count, seed);
-    for (const Probe& p : front) {
-        settings.probes.push_back(p);
-        settings.probes.push_back({p.position, -p.normal});
-    }
-    settings.probes_on_output = true;
-
     const auto start = std::chrono::steady_clock::now();
     Expected<HierarchyHandle> hierarchy = prepare_hierarchy(imported, {}, nullptr);
     EXPECT_TRUE(hierarchy) << hierarchy.status().to_string();
     if (!hierarchy) return std::nullopt;
+    const Scene& scene = imported.scene;
+    std::vector<uint32_t> fronts(scene.triangle_count());
+    for (uint32_t t = 0; t < fronts.size(); ++t) fronts[t] = t;
+    const bool both = settings.double_sided == BakeSettings::DoubleSided::kBoth;
+    const std::vector<uint32_t>& backs = twin_triangles(**hierarchy);
+    BakedWithProbes out;
+    out.probes = place_probes(scene, fronts, backs, count, seed);
+    settings.probes = out.probes;
+    settings.probes_on_output = true;
     Expected<BakeResult> baked = bake(imported, **hierarchy, lighting, settings);
     EXPECT_TRUE(baked) << baked.status().to_string();
     if (!baked) return std::nullopt;
+    out.seconds = seconds_since(start);
     EXPECT_EQ(baked->probe_irradiance_output.size(), settings.probes.size());
     if (baked->probe_irradiance_output.size() != settings.probes.size()) return std::nullopt;
-
-    BakedWithProbes out;
-    out.seconds = seconds_since(start);
-    out.probes = place_probes(scene, baked->output_side, count, seed);
-    for (size_t i = 0; i < out.probes.size(); ++i) {
-        const bool kept_front = out.probes[i].normal == front[i].normal;
-        EXPECT_TRUE(out.probes[i].position == front[i].position) << "probe " << i;
-        out.on_output_mesh.push_back(baked->probe_irradiance_output[2 * i + (kept_front ? 0 : 1)]);
-    }
+    const bool any_back = std::any_of(backs.begin(), backs.end(),
+                                      [](uint32_t t) { return t != UINT32_MAX; });
+    EXPECT_EQ(baked->output_back_side, any_back && both ? backs : std::vector<uint32_t>());
+    out.on_output_mesh = std::move(baked->probe_irradiance_output);
     out.result = std::move(*baked);
     return out;
 }
@@ -121,7 +115,8 @@ void check_glb(const char* label, const ImportedScene& imported, const Lighting&
                 label, from_file->triangles, e.scored, e.dark, from_file->unmatched, e.net_rms,
                 e.rms, e.noise, samples, e.median, e.max, mesh.net_rms, baked.seconds,
                 read_seconds, reference_seconds);
-    ASSERT_GT(e.scored, baked.probes.size() / 2);
+    // A third at least: the outside of a double-sided box is an output surface, but dark.
+    ASSERT_GT(e.scored, baked.probes.size() / 3);
     EXPECT_LE(e.net_rms, bound);
 
     // The file against the bake's own reading of its mesh: the same vertex values interpolated
@@ -175,16 +170,18 @@ TEST(GlbAccuracy, CornellBoxGlbMatchesThePathTracer) {
     ASSERT_TRUE(imported) << imported.status().to_string();
     Lighting lighting;
     lighting.emission.push_back({"Light", Vec3f(17, 12, 4)});
-    constexpr int kProbes = 300;
+    constexpr int kProbes = 600;
     const std::optional<BakedWithProbes> baked =
         bake_with_probes(*imported, lighting, kProbes, 2026);
     ASSERT_TRUE(baked);
-    // As CornellReference (the same 300 probes: same scene, count and seed): 16384 paths, at
-    // which the reference's noise is 2.0% (at 1024 its heavy tail made it 7%). Measured 0.0360
-    // (0.0410 before removing that noise), the figure CornellReference measured on the
-    // in-memory mesh; median 0.024, largest 0.29 (low, on a block's side 1 mm above the floor).
-    // The bound leaves 0.004 for solver changes.
-    check_glb("Cornell box", *imported, lighting, *baked, 16384, 0.04);
+    // Every surface of this box is double-sided, so about half the probes lie on its dark
+    // outside or inside its blocks (left out as dark): 600 probes score about 290. 16384 paths,
+    // at which the reference's noise is 1.9% (at 1024 its heavy tail made it 7%). Measured
+    // 0.0497 (median 0.021, largest 0.56: low, on the floor beside the tall block), and 0.0501
+    // at the same probes with double_sided "brighter": the back sides cost the front nothing.
+    // With the 300 probes of CornellReference's placement (the lit sides only) it was 0.0360;
+    // a few probes at features dominate either figure. The bound leaves 0.005 for changes.
+    check_glb("Cornell box", *imported, lighting, *baked, 16384, 0.055);
 }
 
 TEST(GlbAccuracy, SkyLitFloorWithBlocksGlbMatchesThePathTracer) {
@@ -236,6 +233,78 @@ TEST(GlbAccuracy, FurnishedRoomsGapsNeedOutputRefinement) {
     // in a gap), without output refinement 0.323 (largest 3.09); the report's 200 probes (seed
     // 1) gave 0.260 and 0.383.
     check_glb("furnished room at eps 0.1", *imported, {}, *baked, 4096, 0.3);
+}
+
+// A double-sided panel 0.5 m above a floor 4 m square: its top sees the sky, its underside the
+// floor, which the sky lights through reflectance 0.5.
+Scene panel_over_floor() {
+    Scene scene;
+    Material floor, panel;
+    floor.name = "floor";
+    floor.reflectance = Vec3f(0.5f);
+    panel.name = "panel";
+    panel.reflectance = Vec3f(0.6f);
+    panel.double_sided = true;
+    scene.materials = {floor, panel};
+    testing::add_indexed_grid(scene, {-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, 8, 0);  // faces +y
+    testing::add_indexed_grid(scene, {-0.5f, 0.5f, -0.5f}, {0, 0, 1}, {1, 0, 0}, 4, 1);
+    return scene;
+}
+
+TEST(GlbAccuracy, EachSideOfADoubleSidedPanelCarriesItsOwnLight) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "accuracy test (two bakes and a path-traced reference), skipped in "
+                    "sanitizer builds";
+#endif
+    Expected<std::vector<uint8_t>> glb = scene_to_glb(panel_over_floor());
+    ASSERT_TRUE(glb) << glb.status().to_string();
+    ImportSettings import_settings;
+    import_settings.name = "panel over a floor";
+    import_settings.untrusted = true;
+    Expected<ImportedScene> imported = import_scene(std::move(*glb), import_settings);
+    ASSERT_TRUE(imported) << imported.status().to_string();
+    Lighting lighting;
+    lighting.sky = Vec3f(1.0f);
+    constexpr int kProbes = 300;
+    const std::optional<BakedWithProbes> both =
+        bake_with_probes(*imported, lighting, kProbes, 2029);
+    ASSERT_TRUE(both);
+    EXPECT_EQ(both->result.report.output_back_sides, 32u);  // the panel's 2 x 4 x 4 triangles
+    size_t under = 0;
+    for (const Probe& p : both->probes) under += p.normal.y < -0.5;
+    EXPECT_GT(under, 5u) << "probes on the panel's underside";
+    // 4096 paths (noise 0.19%). Measured 0.0093 (largest 0.062); the bound is that of the floor
+    // with blocks.
+    check_glb("panel over a floor, both sides", *imported, lighting, *both, 4096, 0.02);
+
+    // One side per triangle, shown on both: the underside shows the top's sky light.
+    BakeSettings brighter;
+    brighter.double_sided = BakeSettings::DoubleSided::kBrighter;
+    const std::optional<BakedWithProbes> one =
+        bake_with_probes(*imported, lighting, kProbes, 2029, brighter);
+    ASSERT_TRUE(one);
+    EXPECT_EQ(one->result.report.output_back_sides, 0u);
+    ASSERT_EQ(one->probes.size(), both->probes.size());
+    for (size_t i = 0; i < one->probes.size(); ++i)
+        ASSERT_TRUE(one->probes[i].position == both->probes[i].position &&
+                    one->probes[i].normal == both->probes[i].normal)
+            << "probe " << i;
+    Scene lit = imported->scene;
+    Expected<Sky> sky = apply_lighting(lighting, lit);
+    ASSERT_TRUE(sky);
+    ReferenceSettings reference_settings;
+    reference_settings.samples_per_probe = 1024;
+    Expected<std::vector<ReferenceValue>> reference =
+        trace_reference(lit, *sky, one->probes, reference_settings);
+    ASSERT_TRUE(reference) << reference.status().to_string();
+    Expected<testing::GlbIrradianceAt> from_file =
+        testing::glb_irradiance_at(one->result.glb, one->probes);
+    ASSERT_TRUE(from_file) << from_file.status().to_string();
+    const ProbeErrorStats e = probe_errors(from_file->irradiance, *reference);
+    std::printf("  panel over a floor, brighter side only: GLB relative RMS %.4f, largest %.3f\n",
+                e.net_rms, e.max);
+    // Measured 0.301 (largest 1.45, on the underside): what "both" exists to remove.
+    EXPECT_GT(e.net_rms, 0.1);
 }
 
 TEST(GlbAccuracy, AFileWithoutIrradianceIsRefusedNotReadAsDark) {

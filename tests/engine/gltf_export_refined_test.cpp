@@ -19,6 +19,7 @@
 #include "clusterbake/gltf_export.h"
 #include "clusterbake/gltf_import.h"
 #include "clusterbake/refined_mesh.h"
+#include "clusterbake/two_sided.h"
 #include "gltf_test_files.h"
 #include "parse_glb.h"
 
@@ -403,6 +404,78 @@ TEST(GltfExportRefined, InstancesGetTheirOwnRefinedCopies) {
     for (int mesh : {left, right, mirror}) {
         EXPECT_EQ(m.meshes[size_t(mesh)].name, "quad");
         EXPECT_TRUE(m.meshes[size_t(mesh)].extras.Has("mesh_tag"));
+    }
+}
+
+TEST(GltfExportRefined, DoubleSidedPrimitivesCarryBothSides) {
+    // The quad's material made doubleSided; the solver's twins give each node's quad a back
+    // side with its own values (H 1 in front, 3 behind), refined once on the front only.
+    GltfBuilder b = make_file();
+    b.doc["materials"][0]["doubleSided"] = true;
+    const std::vector<uint8_t> input = b.glb();
+    const ImportResult imported = import_ok(input);
+    const Scene& scene = imported.scene;
+    const TwoSidedScene two_sided = make_two_sided_scene(scene);
+    ASSERT_GT(two_sided.twins(), 0u);
+    Expected<ClusterTree> tree = build_cluster_tree(two_sided.scene);
+    ASSERT_TRUE(tree) << tree.status().to_string();
+    ElementHierarchy el(two_sided.scene, *tree);
+    const size_t left = object_of_node(scene, 0);
+    subdivide_uniform(el, el.element_of_triangle(scene.objects[left].first_triangle), 1);
+    std::vector<Vec3f> h(el.size(), Vec3f(1.0f));
+    for (uint32_t e = 0; e < el.size(); ++e)
+        if (el.is_surface(e) && el.triangle(e) >= scene.triangle_count()) h[e] = Vec3f(3.0f);
+    std::vector<uint32_t> fronts(scene.triangle_count());
+    for (uint32_t t = 0; t < fronts.size(); ++t) fronts[t] = t;
+    Expected<RefinedMesh> mesh = build_refined_mesh(scene, el, root_elements(el, fronts), h, {},
+                                                    root_elements(el, two_sided.twin));
+    ASSERT_TRUE(mesh) << mesh.status().to_string();
+    Expected<ExportResult> out = export_refined_glb(input, scene, *mesh, {});
+    ASSERT_TRUE(out) << out.status().to_string();
+    const tinygltf::Model m = testing::parse_glb(out->glb);
+
+    for (int node : {0, 1, 2}) {
+        SCOPED_TRACE("node " + std::to_string(node));
+        const tinygltf::Primitive& p = primitive_of_node(m, node);
+        const RefinedObject& ro = mesh->objects[object_of_node(scene, node)];
+        ASSERT_TRUE(ro.has_back_side());
+        // Single-sided now, so a viewer culls the copy that faces away.
+        EXPECT_FALSE(m.materials[size_t(p.material)].doubleSided);
+        const auto nrm = floats_of(m, attribute(p, "NORMAL"));
+        const auto tan = floats_of(m, attribute(p, "TANGENT"));
+        const auto irr = floats_of(m, attribute(p, "_IRRADIANCE"));
+        ASSERT_EQ(nrm.size(), ro.vertices.size());
+        // Every back vertex has a front vertex at the same sources whose frame it turns around.
+        size_t backs = 0;
+        for (size_t i = 0; i < ro.vertices.size(); ++i) {
+            const RefinedVertex& v = ro.vertices[i];
+            EXPECT_FLOAT_EQ(irr[i][0], v.back ? 3.0f : 1.0f);
+            if (!v.back) continue;
+            ++backs;
+            size_t f = 0;
+            while (f < ro.vertices.size() &&
+                   (ro.vertices[f].back || ro.vertices[f].source != v.source ||
+                    ro.vertices[f].weight != v.weight))
+                ++f;
+            ASSERT_LT(f, ro.vertices.size()) << "back vertex " << i << " has no front twin";
+            for (int c = 0; c < 3; ++c) {
+                EXPECT_FLOAT_EQ(nrm[i][size_t(c)], -nrm[f][size_t(c)]);
+                EXPECT_FLOAT_EQ(tan[i][size_t(c)], -tan[f][size_t(c)]);
+            }
+            EXPECT_FLOAT_EQ(tan[i][3], -tan[f][3]);
+        }
+        EXPECT_GE(backs, 4u);
+    }
+    // The re-import faces each way as wound: as many triangles face -z (the quad's back) as
+    // the backs the mesh has, and their area is the quads'.
+    const ImportResult again = import_ok(out->glb);
+    for (int node : {0, 1, 2}) {
+        const SceneObject& so = again.scene.objects[object_of_node(again.scene, node)];
+        double front = 0, back = 0;
+        for (uint32_t t = so.first_triangle; t < so.first_triangle + so.triangle_count; ++t)
+            (again.scene.normal[t].z > 0 ? front : back) += again.scene.area[t];
+        EXPECT_NEAR(front, back, 1e-5 * front) << "node " << node;
+        EXPECT_GT(back, 0.0);
     }
 }
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "clusterbake/cluster_build.h"
+#include "clusterbake/two_sided.h"
 
 namespace clusterbake {
 namespace {
@@ -492,6 +493,70 @@ TEST(RefinedMesh, TwinRootWoundTheOtherWayFollowsTheScene) {
         for (uint32_t v : o.triangles[t]) EXPECT_GE(o.vertices[v].position.y, 0.5f);
     }
     EXPECT_GE(deep, 4u);
+}
+
+TEST(RefinedMesh, BackSidesAreTheirOwnOppositelyWoundSurface) {
+    // A double-sided square: the front subdivided one way, the back (its twins, built by
+    // make_two_sided_scene) another, and triangle 1's back not output.
+    Scene input;
+    add_square(input);
+    input.materials[0].double_sided = true;
+    const TwoSidedScene two_sided = make_two_sided_scene(input);
+    ASSERT_EQ(two_sided.twins(), 2u);
+    Bake k;
+    k.scene = two_sided.scene;
+    k.build();
+    subdivide_uniform(*k.elements, k.root(0), 1);
+    subdivide_path(*k.elements, k.root(two_sided.twin[0]), {2, 0});
+    const std::vector<uint32_t> fronts = {k.root(0), k.root(1)};
+    const std::vector<uint32_t> backs = {k.root(two_sided.twin[0]), kNoBackSide};
+    // H 1 on the front's leaves, 5 on the back's: no vertex may blend the two.
+    std::vector<Vec3f> h(k.elements->size(), Vec3f(1.0f));
+    for (uint32_t e = 0; e < k.elements->size(); ++e)
+        if (k.elements->is_surface(e) && k.elements->triangle(e) >= 2) h[e] = Vec3f(5.0f);
+    Expected<RefinedMesh> m = build_refined_mesh(input, *k.elements, fronts, h, {}, backs);
+    ASSERT_TRUE(m) << m.status().to_string();
+    const RefinedObject& o = m->objects[0];
+    EXPECT_TRUE(o.subdivided);
+    EXPECT_TRUE(o.has_back_side());
+
+    RefinedObject front, back;  // each side alone, for the checks of one surface
+    std::map<uint32_t, uint32_t> front_index, back_index;
+    double front_area = 0, back_area = 0;
+    for (size_t t = 0; t < o.triangles.size(); ++t) {
+        const auto& tri = o.triangles[t];
+        const bool is_back = o.vertices[tri[0]].back;
+        RefinedObject& side = is_back ? back : front;
+        std::map<uint32_t, uint32_t>& index = is_back ? back_index : front_index;
+        std::array<uint32_t, 3> local{};
+        for (int c = 0; c < 3; ++c) {
+            const RefinedVertex& v = o.vertices[tri[size_t(c)]];
+            EXPECT_EQ(v.back, is_back) << "triangle " << t << " mixes the sides";
+            EXPECT_FLOAT_EQ(o.irradiance[tri[size_t(c)]].x, is_back ? 5.0f : 1.0f);
+            const auto [it, added] = index.try_emplace(tri[size_t(c)], uint32_t(index.size()));
+            if (added) side.vertices.push_back(v);
+            local[size_t(c)] = it->second;
+        }
+        side.triangles.push_back(local);
+        side.level.push_back(o.level[t]);
+        // The back faces away from the input triangle's normal; its leaf is the twin's.
+        const Vec3f n = cross(o.vertices[tri[1]].position - o.vertices[tri[0]].position,
+                              o.vertices[tri[2]].position - o.vertices[tri[0]].position);
+        const float facing = dot(n, input.normal[o.source_triangle[t]]);
+        EXPECT_TRUE(is_back ? facing < 0.0f : facing > 0.0f) << "triangle " << t;
+        const uint32_t solver_triangle = k.elements->triangle(o.element[t]);
+        EXPECT_EQ(solver_triangle, is_back ? two_sided.twin[o.source_triangle[t]]
+                                           : o.source_triangle[t]);
+        (is_back ? back_area : front_area) += o.area[t];
+    }
+    EXPECT_NEAR(front_area, 1.0, 1e-6);
+    EXPECT_NEAR(back_area, 0.5, 1e-6);  // triangle 0 alone
+    // The back's path {2, 0} reaches level 2; its balance and anchoring are its own.
+    EXPECT_EQ(*std::max_element(back.level.begin(), back.level.end()), 2);
+    expect_balanced(front);
+    expect_balanced(back);
+    expect_no_t_vertices(front);
+    expect_no_t_vertices(back);
 }
 
 TEST(RefinedMesh, TrianglesWithoutIndicesGetTheirOwnVertices) {

@@ -40,7 +40,7 @@ RefinedMesh gathered_mesh(const testing::SolvedScene& s, const std::vector<uint3
     Expected<RefinedMesh> mesh = build_refined_mesh(s.scene, *s.solution, roots);
     EXPECT_TRUE(mesh) << mesh.status().to_string();
     const FinalGather gather(s.scene, *s.solution, s.visibility.get(), nullptr);
-    EXPECT_EQ(gather_vertex_values(*s.solution, roots, gather, *mesh, nullptr, stats),
+    EXPECT_EQ(gather_vertex_values(*s.solution, gather, *mesh, nullptr, stats),
               GatherEnd::kDone);
     return std::move(*mesh);
 }
@@ -102,7 +102,7 @@ TEST(VertexGather, ACancelStopsIt) {
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
     Progress progress;
     progress.cancel();
-    EXPECT_EQ(gather_vertex_values(*s->solution, roots, gather, *mesh, &progress),
+    EXPECT_EQ(gather_vertex_values(*s->solution, gather, *mesh, &progress),
               GatherEnd::kCancelled);
     EXPECT_EQ(gather.rays(), 0u);
 }

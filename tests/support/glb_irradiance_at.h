@@ -11,9 +11,10 @@
 //
 // "Faces" means dot(triangle normal, probe normal) > 0.5: a probe on a floor never takes the
 // wall it touches, however close. A triangle of a doubleSided material carries one value for
-// both of its sides (the side the bake judged brighter, two_sided.h), and a renderer shows that
-// value on both, so it faces a probe on either side (|dot| > 0.5); at equal distance a triangle
-// whose front faces the probe wins. A probe that no triangle faces gets NaN and is counted.
+// both of its sides (a bake with double_sided "brighter": the side it judged brighter,
+// two_sided.h), and a renderer shows that value on both, so it faces a probe on either side
+// (|dot| > 0.5); at equal distance a triangle whose front faces the probe wins. (With "both",
+// each side is its own single-sided triangle.) A probe that no triangle faces gets NaN and is counted.
 //
 // Brute force costs probes x triangles closest-point tests: fine for tests (a few hundred probes,
 // tens of thousands of triangles), not for a product path.

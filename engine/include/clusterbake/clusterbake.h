@@ -155,6 +155,9 @@ const HierarchyInfo& info(const Hierarchy& hierarchy);
 // The tree and the solver's scene, for diagnostics (statistics, pictures).
 const ClusterTree& cluster_tree(const Hierarchy& hierarchy);
 const Scene& solver_scene(const Hierarchy& hierarchy);
+// Per input triangle, its double-sided twin in solver_scene (the back side), or UINT32_MAX: the
+// back sides a bake with double_sided "both" outputs (BakeResult::output_back_side).
+const std::vector<uint32_t>& twin_triangles(const Hierarchy& hierarchy);
 
 struct HierarchySettings {
     unsigned threads = 0;  // 0 = all hardware threads
@@ -180,6 +183,7 @@ struct BakeSettings {
     enum class Iteration { kGaussSeidel, kJacobi };
     enum class InitialLinking { kRootSelfLink, kQuadratic };
     enum class VertexValues { kGather, kFit };
+    enum class DoubleSided { kBoth, kBrighter };
 
     double eps = 0.002;        // "eps" (0, 1]: refinement threshold, relative to the largest B
     Oracle oracle = Oracle::kError;  // "oracle": "error" | "bf"
@@ -193,6 +197,11 @@ struct BakeSettings {
     // "output_refinement": with gathered vertex values, split the leaves whose gathered centroid
     // the mesh's interpolation misses, and gather the new vertices (output_refinement.h).
     bool output_refinement = true;
+    // "double_sided": "both" = each side of a doubleSided surface carries its own light, as two
+    // oppositely wound single-sided copies (refined mesh; the material is made single-sided so
+    // viewers cull the side facing away), "brighter" = one copy with the side that receives
+    // more light, shown on both sides by the doubleSided material (the original mesh always).
+    DoubleSided double_sided = DoubleSided::kBoth;
     Output output = Output::kLighting;  // "output": "lighting" (H / pi) | "radiance" (B / pi)
     double exposure = 1.0;     // "exposure" (0, 1e30]: multiplier on COLOR_0 before clamping
     unsigned threads = 0;      // "threads" [0, 1024]: worker threads, 0 = all
@@ -315,6 +324,7 @@ struct BakeReport {
     size_t probe_rays = 0;                 // shadow rays of the final gather at the probes
     size_t vertex_rays = 0;                // shadow rays of the gather at the output vertices
     size_t output_splits = 0;              // leaves split where the mesh missed the gathered light
+    size_t output_back_sides = 0;          // input triangles whose back side is output too
     // Re-lighting (Relight): whether the solve started from an earlier bake's links, how many,
     // and why it did or did not.
     bool links_reused = false;
@@ -337,8 +347,12 @@ struct BakeResult {
     size_t unmatched_probes = 0;
     std::vector<uint8_t> preview_png, preview_exr;  // when asked for
     // Per input triangle, the solver triangle whose light the output carries: itself, or its
-    // twin when that side of a double-sided triangle is the brighter (two_sided.h).
+    // twin when that side of a double-sided triangle is the brighter (two_sided.h; double_sided
+    // "brighter" or the original mesh).
     std::vector<uint32_t> output_side;
+    // Per input triangle, the solver triangle of its back side when the output carries that
+    // too (double_sided "both"), else UINT32_MAX. Empty when no back side is output.
+    std::vector<uint32_t> output_back_side;
     BakeReport report;
 };
 

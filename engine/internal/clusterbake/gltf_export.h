@@ -75,6 +75,11 @@
 //               like the others, so each refined vertex gets the same combination of the
 //               corners' deltas (FLOAT; POSITION deltas with min / max), and the primitive
 //               morphs exactly as before. Their COLOR_0 entries are removed as above.
+// Back sides (refined_mesh.h; BakeSettings double_sided "both"): a double-sided primitive's
+// back side is a second copy of its surface in the same primitive, wound the other way, whose
+// vertices have NORMAL and TANGENT negated (TANGENT.w too: the frame turns around), and its
+// material is made single-sided (doubleSided removed; a copy when another primitive shares it),
+// so viewers cull the side that faces away and show each side's own light.
 // Instance copies (see Instancing) each get their own geometry accessors: the refinement
 // follows the light, which differs per node. Existing _IRRADIANCE / _RADIOSITY attributes are
 // replaced. KHR_draco_mesh_compression is

@@ -94,12 +94,16 @@ ProbeResults evaluate_probes(const Scene& scene, const ClusterTree& tree,
 // below 0 read as 0, as the bake writes it) interpolated linearly over the refined triangle
 // that holds the probe's nearest facing point. That triangle is found through the solver leaf
 // under the point (leaf_element_at), since each refined triangle records the leaf it shows.
-// `refined` must be built from `solution` with the output sides as roots (as `bake` does);
-// a probe whose nearest facing point is on a side that is not output gets NaN (unmatched).
+// `refined` must be built from `solution` with the output sides as roots (as `bake` does).
+// A probe whose nearest facing point is on a side that is not output reads the other side of
+// the same surface, as a viewer shows a doubleSided material: `other_side` gives, per triangle
+// of `scene`, that triangle (a twin's input triangle, an input triangle's twin, two_sided.h)
+// or UINT32_MAX; a probe with no side output there gets NaN (unmatched).
 ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTree& tree,
                                              const RadiositySolution& solution,
                                              const RefinedMesh& refined,
-                                             const std::vector<Probe>& probes);
+                                             const std::vector<Probe>& probes,
+                                             std::span<const uint32_t> other_side = {});
 
 // The irradiance `object` shows at `point` of a leaf whose refined triangles are `triangles`:
 // its vertex values (below 0 read as 0) interpolated over the one that holds the point best.
@@ -116,12 +120,15 @@ std::string format_probe_values(const std::vector<Vec3f>& irradiance);
 // file); kIoError naming the path on failure.
 Status write_probe_values(const std::string& path, const std::vector<Vec3f>& irradiance);
 
-// `count` probes uniform by area over the scene's triangles (seeded, Pcg32 stream 1), each with
-// the normal of the side the bake outputs: sides[t] == t for the front, anything else for the
-// back (output_sides in two_sided.h). Emissive triangles are left out while anything else has
-// area: a lamp's own H is near 0, where a relative error says nothing. Empty for a scene of no
-// area. For the reference comparisons (report command, tests).
-std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides, int count,
+// `count` probes uniform by area over the output's surfaces (seeded, Pcg32 stream 1): each
+// input triangle's side that the bake outputs (sides[t] == t for the front, anything else for
+// the back, as output_sides in two_sided.h or BakeResult::output_side give them), and its back
+// side too where back_sides[t] (empty: none) is not UINT32_MAX, each with the normal of its
+// side. Emissive triangles are left out while anything else has area: a lamp's own H is near
+// 0, where a relative error says nothing. Empty for a scene of no area. For the reference
+// comparisons (report command, tests).
+std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>& sides,
+                                const std::vector<uint32_t>& back_sides, int count,
                                 uint64_t seed);
 
 }  // namespace clusterbake

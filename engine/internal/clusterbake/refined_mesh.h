@@ -30,6 +30,10 @@
 //      subdivided: the others keep their primitive's own vertices (RefinedObject::subdivided).
 //   5. Values: the L2 fit (fit_vertex_values, vertex_fit.h) of the leaf values, constant per
 //      leaf, onto the piecewise-linear basis of the new vertices, with world-space areas.
+//   Back sides: where a double-sided triangle's back side is output too (two_sided.h), its
+//   subtree goes through steps 1-4 on its own, as a second surface of the object, and its
+//   triangles follow the front's in the object with their own vertices (RefinedVertex::back),
+//   wound to face the other way. A viewer that culls back faces then shows each side's light.
 //
 // The result is a function of the inputs only (no thread count, no hash order).
 #pragma once
@@ -53,6 +57,9 @@ namespace clusterbake {
 // corners are integers over 2^30). Far below what float geometry can resolve.
 inline constexpr uint32_t kMaxRefinedLevel = 30;
 
+// In a list of back sides per triangle: this triangle's back side is not output.
+inline constexpr uint32_t kNoBackSide = 0xffffffffu;
+
 // One output vertex: a combination of the primitive's source vertices.
 struct RefinedVertex {
     // Vertex indices in the primitive (the numbering of Scene::source_vertices). An original
@@ -64,6 +71,9 @@ struct RefinedVertex {
     std::array<double, 3> weight{};
     // World space: the same combination of the Scene's corner positions.
     Vec3f position;
+    // A vertex of a back side: it faces against the source vertices' normals, so its normal
+    // (and tangent) is their combination negated.
+    bool back = false;
 
     // The source with the largest weight, the first one on ties: the "nearest corner" whose
     // discrete attributes (JOINTS_n, WEIGHTS_n, TANGENT.w) the vertex takes.
@@ -82,9 +92,12 @@ struct RefinedObject {
     std::vector<float> area;                // per triangle, world space, m^2
     std::vector<Vec3f> irradiance;          // per vertex: the L2 fit of H, W/m^2
     std::vector<Vec3f> radiosity;           // per vertex: the fit of B; empty when not given
-    // false when no input triangle was split: the triangles are the input triangles and the
-    // vertices their corners, so an exporter may keep the primitive's geometry.
+    // false when no input triangle was split and no back side is output: the triangles are the
+    // input triangles and the vertices their corners, so an exporter may keep the primitive's
+    // geometry.
     bool subdivided = false;
+
+    bool has_back_side() const;  // whether any vertex is a back side's
 };
 
 struct RefinedMesh {
@@ -102,24 +115,28 @@ struct RefinedMesh {
 // surface element whose subtree covers that triangle (for one-sided twins of a double-sided
 // surface, the side to output); its corners must be the triangle's p0, p1, p2 (in any order).
 // irradiance is H per element id (size elements.size()); radiosity likewise, or empty.
-// Leaves' values are used; inner elements' are ignored.
+// Leaves' values are used; inner elements' are ignored. back_root_element_of_triangle, when
+// not empty, has one entry per Scene triangle too: the element of the back side to output
+// (its twin's), or kNoBackSide.
 // Errors (kInvalidInput): sizes that do not match, a root that is not a surface element or
 // whose corners are not its triangle's, a non-finite leaf value, a subtree deeper than
 // kMaxRefinedLevel; kTooLarge when an object would get 2^32 vertices or more.
 Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const ElementHierarchy& elements,
                                          std::span<const uint32_t> root_element_of_triangle,
                                          std::span<const Vec3f> irradiance,
-                                         std::span<const Vec3f> radiosity = {});
+                                         std::span<const Vec3f> radiosity = {},
+                                         std::span<const uint32_t> back_root_element_of_triangle = {});
 
 // Per entry of `triangles` (triangles of the solved scene, such as output_sides() in
 // two_sided.h gives per input triangle), the element whose subtree covers it: the
-// root_element_of_triangle that build_refined_mesh takes.
+// root_element_of_triangle that build_refined_mesh takes. kNoBackSide entries stay so.
 std::vector<uint32_t> root_elements(const ElementHierarchy& elements,
                                     std::span<const uint32_t> triangles);
 
 // The same from a solution: its elements, irradiance and radiosity.
 Expected<RefinedMesh> build_refined_mesh(const Scene& scene, const RadiositySolution& solution,
-                                         std::span<const uint32_t> root_element_of_triangle);
+                                         std::span<const uint32_t> root_element_of_triangle,
+                                         std::span<const uint32_t> back_root_element_of_triangle = {});
 
 // The refined triangles of the whole scene in world space, for a preview of exactly what the
 // refined GLB carries (render_bake_preview in bake_preview.h takes `scene` and a corner-value

@@ -7,10 +7,12 @@
 // A back side that faces into a closed solid (enclosed_sides.h) gets no twin when make_two_sided_
 // scene is given them: no light reaches it and nothing outside sees it.
 //
-// The output is per input triangle, so each one takes one of its two sides: the one that
-// receives more light (the larger area-averaged irradiance, summed over the channels). For a
-// room seen from inside that is the inside; for a thin leaf lit from above, the top. A vertex
-// colour cannot hold two sides; this keeps the side a viewer most likely looks at.
+// The output shows both sides (refined_mesh.h: a back side is a second, oppositely wound copy
+// of the surface with its own values, and the material single-sided), unless the bake is asked
+// for one side per input triangle (BakeSettings::double_sided "brighter", and the original
+// mesh, whose topology is kept): then each input triangle takes the side that receives more
+// light (the larger area-averaged irradiance, summed over the channels), for a room seen from
+// inside the inside, for a thin leaf lit from above the top, and a viewer shows it on both.
 #pragma once
 
 #include <cstdint>
@@ -39,5 +41,9 @@ TwoSidedScene make_two_sided_scene(const Scene& input,
 // itself, or its twin where the twin receives more (irradiance per triangle of `two_sided`).
 std::vector<uint32_t> output_sides(const TwoSidedScene& two_sided,
                                    const std::vector<Vec3f>& triangle_irradiance);
+
+// Per triangle of `two_sided.scene`, the other side of the same surface: an input triangle's
+// twin, a twin's input triangle, or UINT32_MAX.
+std::vector<uint32_t> other_sides(const TwoSidedScene& two_sided);
 
 }  // namespace clusterbake

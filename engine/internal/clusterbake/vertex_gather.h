@@ -51,8 +51,8 @@ struct VertexGatherStats {
 
 // Gathered vertex values kept across refined meshes built over the same input (output
 // refinement, output_refinement.h, rebuilds the mesh after splitting a few leaves): a vertex is
-// identified by its source vertices and dyadic weights (RefinedVertex), which a rebuild keeps,
-// so only new vertices are gathered again. Copies made where the light jumps share their
+// identified by its source vertices, dyadic weights and side (RefinedVertex), which a rebuild
+// keeps, so only new vertices are gathered again. Copies made where the light jumps share their
 // identity with each other and are always gathered.
 class VertexValueCache {
 public:
@@ -66,29 +66,30 @@ private:
     struct Key {
         std::array<uint32_t, 3> source;
         std::array<double, 3> weight;
+        bool back;
         bool operator==(const Key&) const = default;
     };
     struct KeyHash {
         size_t operator()(const Key& k) const;
     };
-    static Key key(const RefinedVertex& v) { return {v.source, v.weight}; }
+    static Key key(const RefinedVertex& v) { return {v.source, v.weight, v.back}; }
     std::vector<std::unordered_map<Key, Values, KeyHash>> objects_;
 };
 
 enum class GatherEnd { kDone, kCancelled, kOutOfTime };
 
 // Replaces each object's irradiance (and radiosity, when the object has it) with values
-// gathered at its vertices. `output_element`: per input triangle, the element of `solution`
-// whose subtree covers it (as build_refined_mesh took it); normals and materials are those of
-// the solved scene (solution.elements.scene(), with its twins).
+// gathered at its vertices, each on the planes of the solver triangles its triangles' leaves
+// lie in (a back side's on its twin's); normals and materials are those of the solved scene
+// (solution.elements.scene(), with its twins).
 // `progress` (may be null) hears "gather" with the fraction of the vertices done, and is polled
 // for a cancel between batches. With a `deadline`, the gathers stop as soon as the rate measured
 // so far says they would end after it, or at once when it has passed (kOutOfTime). Unless
 // kDone, the mesh is left as it was. With a `cache`, vertices found there take its values, and
 // once kDone the others' values are added to it.
 GatherEnd gather_vertex_values(
-    const RadiositySolution& solution, std::span<const uint32_t> output_element,
-    const FinalGather& gather, RefinedMesh& mesh, const Progress* progress,
+    const RadiositySolution& solution, const FinalGather& gather, RefinedMesh& mesh,
+    const Progress* progress,
     VertexGatherStats* stats = nullptr,
     std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt,
     VertexValueCache* cache = nullptr);
