@@ -23,7 +23,8 @@ __all__ = ["KNOWN_TYPES", "validate_options", "types_from_server", "parse_rgb",
 # was fetched, takes precedence (types_from_server).
 KNOWN_TYPES: Dict[str, str] = {
     "eps": "number", "oracle": "string", "sharp": "boolean", "mesh": "string",
-    "output": "string", "exposure": "number", "threads": "integer", "max_seconds": "number",
+    "vertex_values": "string", "vertex_rays": "integer", "output_refinement": "boolean",
+    "double_sided": "string", "output": "string", "exposure": "number", "threads": "integer", "max_seconds": "number",
     "unlit": "boolean", "preview": "boolean", "preview_exr": "boolean",
     "preview_width": "integer", "preview_height": "integer", "probes": "probes",
     "probes_on_output": "boolean", "cluster_transfer": "string", "iteration": "string",

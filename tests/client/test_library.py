@@ -17,6 +17,12 @@ def test_health_and_options(client):
     assert keys["sky"]["type"] == "rgb"
 
 
+def test_the_clients_known_types_are_the_servers(client):
+    # The table the client checks with when it has not fetched the server's must not drift.
+    from clusterbake_client.options import KNOWN_TYPES, types_from_server
+    assert KNOWN_TYPES == types_from_server(client.options())
+
+
 def test_bake_writes_glb_report_preview_and_reports_progress(client, tmp_path):
     scene = write_glb(tmp_path / "room.glb", 6)
     seen = []
