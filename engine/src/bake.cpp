@@ -253,8 +253,10 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                                             " rays, part of the solve"});
     }
 
-    // ---- export
-    begin("export");
+    // ---- export (the vertex gathers first, their own progress stage)
+    const bool gather_values = settings.mesh == BakeSettings::Mesh::kRefined &&
+                          settings.vertex_values == BakeSettings::VertexValues::kGather;
+    begin(gather_values ? "gather" : "export");
     start = Clock::now();
     const bool radiance = settings.output == BakeSettings::Output::kRadiance;
     // Each side of a double-sided surface on its own (refined mesh), or one side per input
@@ -297,8 +299,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             build_refined_mesh(scene, *solution, output_element, back_element);
         if (!refined) return refined.status();
         if (cancelled()) return kCancelledStatus;
-        if (settings.vertex_values == BakeSettings::VertexValues::kGather) {
-            begin("gather");
+        if (gather_values) {
             const auto gather_start = Clock::now();
             std::optional<Clock::time_point> deadline;
             if (settings.max_seconds > 0.0)

@@ -3,6 +3,7 @@
 // the store (miss, hit, a damaged file rebuilt), progress and cancellation.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -247,14 +248,32 @@ TEST(BakeApi, ProgressMovesForwardAndEndsDone) {
     ASSERT_FALSE(seen.empty());
     double last = 0.0;
     bool solve_seen = false;
+    // The stages in their documented order (clusterbake.h), each entered once: the bar must
+    // not jump to the export's share before the vertex gathers, the larger half of a bake.
+    const std::vector<std::string> order = {"hierarchy", "visibility", "solve", "gather",
+                                            "export",    "probes",     "preview", "done"};
+    std::vector<std::string> entered;
     for (const ProgressSnapshot& s : seen) {
         EXPECT_GE(s.fraction, last) << s.stage << "/" << s.detail;
         EXPECT_GE(s.stage_fraction, 0.0);
         EXPECT_LE(s.stage_fraction, 1.0);
         last = s.fraction;
         solve_seen |= s.stage == "solve" && s.stage_fraction > 0.0;
+        if (entered.empty() || entered.back() != s.stage) {
+            entered.push_back(s.stage);
+            if (s.stage == "gather") {
+                EXPECT_LT(s.fraction, 0.6) << "the gathers began at";
+            }
+        }
     }
     EXPECT_TRUE(solve_seen) << "the solve never reported";
+    size_t next = 0;
+    for (const std::string& stage : entered) {
+        while (next < order.size() && order[next] != stage) ++next;
+        EXPECT_LT(next, order.size()) << "stage " << stage << " out of order";
+        if (next < order.size()) ++next;
+    }
+    EXPECT_NE(std::find(entered.begin(), entered.end(), "gather"), entered.end());
     EXPECT_EQ(progress.snapshot().stage, "done");
     EXPECT_EQ(progress.snapshot().fraction, 1.0);
     EXPECT_EQ(progress.snapshot().eta_seconds, 0.0);
