@@ -82,6 +82,16 @@ std::optional<BakedWithProbes> bake_with_probes(const ImportedScene& imported,
     return out;
 }
 
+// A generated scene as a user's upload: written to a GLB and imported from its bytes.
+Expected<ImportedScene> imported_scene(const Scene& scene, const char* name) {
+    Expected<std::vector<uint8_t>> glb = scene_to_glb(scene);
+    if (!glb) return glb.status();
+    ImportSettings settings;
+    settings.name = name;
+    settings.untrusted = true;
+    return import_scene(std::move(*glb), settings);
+}
+
 // Scores the GLB's values at the probes against the path tracer (`samples` paths per probe) over
 // `imported` lit by `lighting`, prints the figures and checks the RMS against `bound`; then checks
 // the GLB against the in-memory output mesh at the same probes.
@@ -189,12 +199,7 @@ TEST(GlbAccuracy, SkyLitFloorWithBlocksGlbMatchesThePathTracer) {
     GTEST_SKIP() << "accuracy test (a default bake and a path-traced reference), skipped in "
                     "sanitizer builds";
 #endif
-    Expected<std::vector<uint8_t>> glb = scene_to_glb(floor_with_blocks());
-    ASSERT_TRUE(glb) << glb.status().to_string();
-    ImportSettings import_settings;
-    import_settings.name = "floor with blocks";
-    import_settings.untrusted = true;
-    Expected<ImportedScene> imported = import_scene(std::move(*glb), import_settings);
+    Expected<ImportedScene> imported = imported_scene(floor_with_blocks(), "floor with blocks");
     ASSERT_TRUE(imported) << imported.status().to_string();
     Lighting lighting;
     lighting.sky = Vec3f(1.0f);
@@ -216,11 +221,7 @@ TEST(GlbAccuracy, FurnishedRoomsGapsNeedOutputRefinement) {
     // The bundled sample, lit by its lamp, at a coarse eps: its leaves are large beside the
     // gaps behind its cabinet and shelf and under its tables, where the light fades within
     // centimetres and a leaf's gathered corners interpolate it badly (output_refinement.h).
-    Expected<std::vector<uint8_t>> glb = scene_to_glb(make_furnished_room());
-    ASSERT_TRUE(glb) << glb.status().to_string();
-    ImportSettings import_settings;
-    import_settings.name = "furnished room";
-    Expected<ImportedScene> imported = import_scene(std::move(*glb), import_settings);
+    Expected<ImportedScene> imported = imported_scene(make_furnished_room(), "furnished room");
     ASSERT_TRUE(imported) << imported.status().to_string();
     BakeSettings settings;
     settings.eps = 0.1;
@@ -256,12 +257,7 @@ TEST(GlbAccuracy, EachSideOfADoubleSidedPanelCarriesItsOwnLight) {
     GTEST_SKIP() << "accuracy test (two bakes and a path-traced reference), skipped in "
                     "sanitizer builds";
 #endif
-    Expected<std::vector<uint8_t>> glb = scene_to_glb(panel_over_floor());
-    ASSERT_TRUE(glb) << glb.status().to_string();
-    ImportSettings import_settings;
-    import_settings.name = "panel over a floor";
-    import_settings.untrusted = true;
-    Expected<ImportedScene> imported = import_scene(std::move(*glb), import_settings);
+    Expected<ImportedScene> imported = imported_scene(panel_over_floor(), "panel over a floor");
     ASSERT_TRUE(imported) << imported.status().to_string();
     Lighting lighting;
     lighting.sky = Vec3f(1.0f);
