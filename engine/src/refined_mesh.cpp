@@ -73,8 +73,9 @@ struct VertexKeyHash {
     }
 };
 
+// Steps 1-4 over the triangles of one object, on the side `roots` gives (kNoBackSide: that
+// triangle has no surface on this side).
 class ObjectRefiner {
-    // Over the triangles of one object, the side given by `roots` (kNoBackSide: none there).
 public:
     ObjectRefiner(const Scene& scene, const ElementHierarchy& elements,
                   std::span<const uint32_t> roots, std::span<const Vec3f> irradiance,

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <numeric>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -295,13 +296,17 @@ double stage_seconds(const BakeReport& report, std::initializer_list<std::string
 
 // A bake through the bake API (clusterbake.h), the hierarchy built afresh each time (no store),
 // timed by its stages: build, visibility, solve and the final gather at the probes, not the
-// import or the export. The probes need a bake's output sides: when `probes` is empty, a bake
-// without probes places them first (untimed). With `as_baked`, the values the output mesh
-// carries at the probes too, timed with the export instead of the gather.
+// import or the export. The probes go on the output's surfaces: when `probes` is empty, `place`
+// gets them (per input triangle its output side and its back side or UINT32_MAX), from the
+// hierarchy when both sides of every double-sided surface are output (every front and every
+// twin), else from a bake without probes (untimed), which tells which side is the brighter.
+// With `as_baked`, the values the output mesh carries at the probes too, timed with the export
+// instead of the gather.
+using PlaceProbes = std::function<std::vector<Probe>(const std::vector<uint32_t>& sides,
+                                                     const std::vector<uint32_t>& back_sides)>;
 Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, double eps,
                     const Method& method, bool as_baked, std::vector<Probe>& probes,
-                    const std::function<std::vector<Probe>(const BakeResult&)>& place,
-                    BakeProgress& progress) {
+                    const PlaceProbes& place, BakeProgress& progress) {
     BakeSettings settings;
     settings.eps = eps;
     method.apply(settings);
@@ -312,10 +317,20 @@ Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, dou
         if (!hierarchy) return hierarchy.status();
         return clusterbake::bake(imported, **hierarchy, lighting, settings, &progress);
     };
+    if (probes.empty() && settings.double_sided == BakeSettings::DoubleSided::kBoth &&
+        settings.mesh == BakeSettings::Mesh::kRefined) {
+        progress.restart();
+        Expected<HierarchyHandle> hierarchy =
+            prepare_hierarchy(imported, HierarchySettings{}, nullptr, &progress);
+        if (!hierarchy) return hierarchy.status();
+        std::vector<uint32_t> fronts(imported.scene.triangle_count());
+        std::iota(fronts.begin(), fronts.end(), 0u);
+        probes = place(fronts, twin_triangles(**hierarchy));
+    }
     if (probes.empty()) {
         Expected<BakeResult> first = run();
         if (!first) return first.status();
-        probes = place(*first);
+        probes = place(first->output_side, first->output_back_side);
     }
     settings.probes = probes;
     settings.probes_on_output = as_baked;
@@ -725,12 +740,13 @@ int run_report(Args& args, int argc, char** argv) {
     }
     const TwoSidedScene two_sided = make_two_sided_scene(scene);
 
-    // ---- bakes. The first (error oracle, first eps) places the probes on its output sides;
-    // every bake is evaluated at the same probes.
+    // ---- bakes. The first (the first method, first eps) places the probes on its output's
+    // surfaces; every bake is evaluated at the same probes.
     std::vector<Row> rows;
     std::vector<Probe> probes;
-    const auto place = [&](const BakeResult& first) {
-        return place_probes(scene, first.output_side, first.output_back_side, o.probes, o.seed);
+    const PlaceProbes place = [&](const std::vector<uint32_t>& sides,
+                                  const std::vector<uint32_t>& back_sides) {
+        return place_probes(scene, sides, back_sides, o.probes, o.seed);
     };
     std::vector<std::string> skipped;
     std::vector<const Method*> methods;
