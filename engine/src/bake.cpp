@@ -255,7 +255,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
 
     // ---- export (the vertex gathers first, their own progress stage)
     const bool gather_values = settings.mesh == BakeSettings::Mesh::kRefined &&
-                          settings.vertex_values == BakeSettings::VertexValues::kGather;
+                               settings.vertex_values == BakeSettings::VertexValues::kGather;
     begin(gather_values ? "gather" : "export");
     start = Clock::now();
     const bool radiance = settings.output == BakeSettings::Output::kRadiance;
