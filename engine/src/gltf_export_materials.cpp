@@ -24,10 +24,6 @@ bool has_unlit(const json& material) {
            material["extensions"].is_object() && material["extensions"].contains(kUnlit);
 }
 
-}  // namespace
-
-namespace {
-
 // Gives every primitive in `prims` a material that `change` was applied to: its own when no
 // primitive outside `prims` uses it, else a copy (appended, counted in result->material_copies).
 // `changed` says a material needs nothing. A primitive without a material gets
