@@ -109,7 +109,7 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
                                RefinedMesh& mesh, const Progress* progress,
                                VertexGatherStats* stats,
                                std::optional<std::chrono::steady_clock::time_point> deadline,
-                               VertexValueCache* cache) {
+                               VertexValueCache* cache, std::array<double, 2> share) {
     using Clock = std::chrono::steady_clock;
     const Scene& solver = solution.elements.scene();
     const Clock::time_point start = Clock::now();
@@ -194,7 +194,9 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
                 if (with_radiosity) radiosity[o][v] = b * (1.0f / weight);
             }
             const size_t finished = done.fetch_add(range.size()) + range.size();
-            if (progress) progress->report("gather", double(finished) / double(total));
+            if (progress)
+                progress->report("gather", share[0] + (share[1] - share[0]) * double(finished) /
+                                                           double(total));
             if (deadline && finished < total &&
                 start + (Clock::now() - start) * (double(total) / double(finished)) > *deadline) {
                 out_of_time = true;

@@ -244,9 +244,12 @@ TEST(BakeApi, ProgressMovesForwardAndEndsDone) {
     BakeProgress progress([&](const ProgressSnapshot& s) { seen.push_back(s); });
     Expected<HierarchyHandle> hierarchy = prepare_hierarchy(scene, {}, nullptr, &progress);
     ASSERT_TRUE(hierarchy);
-    ASSERT_TRUE(bake(scene, **hierarchy, Lighting{}, coarse(), &progress));
+    Expected<BakeResult> baked = bake(scene, **hierarchy, Lighting{}, coarse(), &progress);
+    ASSERT_TRUE(baked) << baked.status().to_string();
+    // Output refinement split leaves, so the vertices were gathered twice.
+    EXPECT_GT(baked->report.output_splits, 0u);
     ASSERT_FALSE(seen.empty());
-    double last = 0.0;
+    double last = 0.0, last_gather = 0.0;
     bool solve_seen = false;
     // The stages in their documented order (clusterbake.h), each entered once: the bar must
     // not jump to the export's share before the vertex gathers, the larger half of a bake.
@@ -259,6 +262,11 @@ TEST(BakeApi, ProgressMovesForwardAndEndsDone) {
         EXPECT_LE(s.stage_fraction, 1.0);
         last = s.fraction;
         solve_seen |= s.stage == "solve" && s.stage_fraction > 0.0;
+        // Each gather pass reports its own share of the stage, never from 0 again.
+        if (s.stage == "gather") {
+            EXPECT_GE(s.stage_fraction, last_gather) << s.detail;
+            last_gather = s.stage_fraction;
+        }
         if (entered.empty() || entered.back() != s.stage) {
             entered.push_back(s.stage);
             if (s.stage == "gather") {

@@ -82,8 +82,9 @@ enum class GatherEnd { kDone, kCancelled, kOutOfTime };
 // gathered at its vertices, each on the planes of the solver triangles its triangles' leaves
 // lie in (a back side's on its twin's); normals and materials are those of the solved scene
 // (solution.elements.scene(), with its twins).
-// `progress` (may be null) hears "gather" with the fraction of the vertices done, and is polled
-// for a cancel between batches. With a `deadline`, the gathers stop as soon as the rate measured
+// `progress` (may be null) hears "gather" with the fraction of the vertices done, mapped onto
+// `share` of the stage (a bake gathers more than once), and is polled for a cancel between
+// batches. With a `deadline`, the gathers stop as soon as the rate measured
 // so far says they would end after it, or at once when it has passed (kOutOfTime). Unless
 // kDone, the mesh is left as it was. With a `cache`, vertices found there take its values, and
 // once kDone the others' values are added to it.
@@ -92,6 +93,6 @@ GatherEnd gather_vertex_values(
     const Progress* progress,
     VertexGatherStats* stats = nullptr,
     std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt,
-    VertexValueCache* cache = nullptr);
+    VertexValueCache* cache = nullptr, std::array<double, 2> share = {0.0, 1.0});
 
 }  // namespace clusterbake
