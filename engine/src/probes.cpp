@@ -15,6 +15,7 @@
 
 #include "atomic_write.h"
 #include "clusterbake/sampling.h"
+#include "clusterbake/visibility.h"
 
 namespace clusterbake {
 namespace {
@@ -274,7 +275,7 @@ ProbeResults evaluate_probes_on_refined_mesh(const Scene& scene, const ClusterTr
     return at_facing_points(scene, tree, probes, [&](size_t, const FacingPoint& hit) {
         uint32_t leaf = leaf_element_at(solution.elements, hit.triangle, hit.point);
         if (first[leaf] == first[leaf + 1] && hit.triangle < other_side.size() &&
-            other_side[hit.triangle] != 0xffffffffu)
+            other_side[hit.triangle] != kNoTriangle)
             leaf = leaf_element_at(solution.elements, other_side[hit.triangle], hit.point);
         return refined_irradiance_at(
             refined.objects[object_of[leaf]],
@@ -340,7 +341,7 @@ std::vector<Probe> place_probes(const Scene& scene, const std::vector<uint32_t>&
         for (size_t i = 0; i < cumulative.size(); ++i) {
             const size_t t = i % n;
             const bool present =
-                i < n || (!back_sides.empty() && back_sides[t] != 0xffffffffu);
+                i < n || (!back_sides.empty() && back_sides[t] != kNoBackSide);
             const Vec3f le = scene.materials[scene.material[t]].emission;
             const bool emissive = std::max({le.x, le.y, le.z}) > 0.0f;
             cumulative[i] = total +=
