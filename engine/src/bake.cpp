@@ -262,9 +262,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     const bool radiance = settings.output == BakeSettings::Output::kRadiance;
     // Each side of a double-sided surface on its own (refined mesh), or one side per input
     // triangle, the brighter (two_sided.h).
-    const bool both_sides = settings.mesh == BakeSettings::Mesh::kRefined &&
-                            settings.double_sided == BakeSettings::DoubleSided::kBoth &&
-                            hierarchy.two_sided.twins() > 0;
+    const bool both_sides = settings.outputs_both_sides() && hierarchy.two_sided.twins() > 0;
     std::vector<uint32_t> sides, back_sides;
     if (both_sides) {
         sides.resize(hierarchy.two_sided.twin.size());

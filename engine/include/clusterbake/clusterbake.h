@@ -228,6 +228,10 @@ struct BakeSettings {
 
     // kInvalidInput naming the failing field: the message starts with its JSON key and ':'.
     Status validate() const;
+    // Whether each side of a double-sided surface is output on its own: "both", refined mesh.
+    bool outputs_both_sides() const {
+        return double_sided == DoubleSided::kBoth && mesh == Mesh::kRefined;
+    }
 };
 
 // One JSON object of options, the server's contract: the BakeSettings keys above and the
