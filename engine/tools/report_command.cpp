@@ -138,46 +138,49 @@ constexpr const char* kBakedWhat =
     "the probes, with the mesh and its vertex gathers";
 constexpr const char* kFitLine = "fit_baked";
 
+// Each entry names only what it changes (designated initializers; the rest are the defaults).
 const Method kMethods[] = {
-    {kProductLine.data(), "the product: error-driven oracle, directional clusters, Gauss-Seidel, "
-                          "one root self-link"},
-    {"bf", "BF refinement instead of the error-driven oracle", BakeSettings::Oracle::kBf},
-    {"isotropic", "isotropic clusters (one average intensity and irradiance per cluster, "
-                  "Smits et al. 1994) instead of directional transfer",
-     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kIsotropic},
-    {"jacobi", "Jacobi iteration (each sweep reads the last sweep's B) instead of Gauss-Seidel",
-     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
-     BakeSettings::Iteration::kJacobi},
-    {"quadratic", "a link between every pair of input triangles to start, instead of the root's "
-                  "self-link (scenes of at most 4096 triangles)",
-     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
-     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kQuadratic},
-    {"no_sharp", "proportional energy normalisation and a hard minimum element area (the earlier "
-                 "defaults, bake --no-sharp) instead of inherited-first normalisation and up to 2 "
-                 "subdivisions below the minimum area where light changes sharply (radiosity.h)",
-     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
-     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
-     true},
-    {"fit", "the product's solve with its output's vertex values L2-fitted to the leaf elements' "
-            "averages (the earlier output, vertex_values \"fit\") instead of gathered at the "
-            "vertices, read off the output mesh like error_baked (the line fit_baked)",
-     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
-     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
-     false, true, false, false, kFitLine},
-    {"no_output_refinement",
-     "the product's solve and gathered vertex values on the solver's leaves alone, without "
-     "output refinement (bake --no-output-refinement), read off the output mesh like "
-     "error_baked (the line no_output_refinement_baked)",
-     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
-     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
-     false, false, true, false, "no_output_refinement_baked"},
-    {"brighter_side",
-     "the product's solve with one side per double-sided triangle in its output, the one that "
-     "receives more light, shown on both sides (bake --double-sided brighter), read off the "
-     "output mesh like error_baked (the line brighter_side_baked)",
-     BakeSettings::Oracle::kError, BakeSettings::ClusterTransfer::kDirectional,
-     BakeSettings::Iteration::kGaussSeidel, BakeSettings::InitialLinking::kRootSelfLink,
-     false, false, false, true, "brighter_side_baked"},
+    {.name = kProductLine.data(),
+     .what = "the product: error-driven oracle, directional clusters, Gauss-Seidel, one root "
+             "self-link"},
+    {.name = "bf",
+     .what = "BF refinement instead of the error-driven oracle",
+     .oracle = BakeSettings::Oracle::kBf},
+    {.name = "isotropic",
+     .what = "isotropic clusters (one average intensity and irradiance per cluster, Smits et al. "
+             "1994) instead of directional transfer",
+     .transfer = BakeSettings::ClusterTransfer::kIsotropic},
+    {.name = "jacobi",
+     .what = "Jacobi iteration (each sweep reads the last sweep's B) instead of Gauss-Seidel",
+     .iteration = BakeSettings::Iteration::kJacobi},
+    {.name = "quadratic",
+     .what = "a link between every pair of input triangles to start, instead of the root's "
+             "self-link (scenes of at most 4096 triangles)",
+     .linking = BakeSettings::InitialLinking::kQuadratic},
+    {.name = "no_sharp",
+     .what = "proportional energy normalisation and a hard minimum element area (the earlier "
+             "defaults, bake --no-sharp) instead of inherited-first normalisation and up to 2 "
+             "subdivisions below the minimum area where light changes sharply (radiosity.h)",
+     .no_sharp = true},
+    {.name = "fit",
+     .what = "the product's solve with its output's vertex values L2-fitted to the leaf "
+             "elements' averages (the earlier output, vertex_values \"fit\") instead of "
+             "gathered at the vertices, read off the output mesh like error_baked (the line "
+             "fit_baked)",
+     .fit = true,
+     .baked_line = kFitLine},
+    {.name = "no_output_refinement",
+     .what = "the product's solve and gathered vertex values on the solver's leaves alone, "
+             "without output refinement (bake --no-output-refinement), read off the output mesh "
+             "like error_baked (the line no_output_refinement_baked)",
+     .no_output_refinement = true,
+     .baked_line = "no_output_refinement_baked"},
+    {.name = "brighter_side",
+     .what = "the product's solve with one side per double-sided triangle in its output, the one "
+             "that receives more light, shown on both sides (bake --double-sided brighter), read "
+             "off the output mesh like error_baked (the line brighter_side_baked)",
+     .brighter_side = true,
+     .baked_line = "brighter_side_baked"},
 };
 
 // The name of a method's rows: its own, or its baked line for a method of the output alone.
@@ -299,9 +302,9 @@ double stage_seconds(const BakeReport& report, std::initializer_list<std::string
 // import or the export. The probes go on the output's surfaces: when `probes` is empty, `place`
 // gets them (per input triangle its output side and its back side or UINT32_MAX), from the
 // hierarchy when both sides of every double-sided surface are output (every front and every
-// twin), else from a bake without probes (untimed), which tells which side is the brighter.
-// With `as_baked`, the values the output mesh carries at the probes too, timed with the export
-// instead of the gather.
+// twin), else from a bake without probes over the same hierarchy (untimed), which tells which
+// side is the brighter. With `as_baked`, the values the output mesh carries at the probes too,
+// timed with the export instead of the gather.
 using PlaceProbes = std::function<std::vector<Probe>(const std::vector<uint32_t>& sides,
                                                      const std::vector<uint32_t>& back_sides)>;
 Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, double eps,
@@ -310,19 +313,14 @@ Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, dou
     BakeSettings settings;
     settings.eps = eps;
     method.apply(settings);
+    progress.restart();
+    Expected<HierarchyHandle> hierarchy =
+        prepare_hierarchy(imported, HierarchySettings{}, nullptr, &progress);
+    if (!hierarchy) return hierarchy.status();
     auto run = [&]() -> Expected<BakeResult> {
-        progress.restart();
-        Expected<HierarchyHandle> hierarchy =
-            prepare_hierarchy(imported, HierarchySettings{}, nullptr, &progress);
-        if (!hierarchy) return hierarchy.status();
         return clusterbake::bake(imported, **hierarchy, lighting, settings, &progress);
     };
-    if (probes.empty() && settings.double_sided == BakeSettings::DoubleSided::kBoth &&
-        settings.mesh == BakeSettings::Mesh::kRefined) {
-        progress.restart();
-        Expected<HierarchyHandle> hierarchy =
-            prepare_hierarchy(imported, HierarchySettings{}, nullptr, &progress);
-        if (!hierarchy) return hierarchy.status();
+    if (probes.empty() && settings.outputs_both_sides()) {
         std::vector<uint32_t> fronts(imported.scene.triangle_count());
         std::iota(fronts.begin(), fronts.end(), 0u);
         probes = place(fronts, twin_triangles(**hierarchy));
@@ -331,6 +329,7 @@ Expected<Bake> bake(const ImportedScene& imported, const Lighting& lighting, dou
         Expected<BakeResult> first = run();
         if (!first) return first.status();
         probes = place(first->output_side, first->output_back_side);
+        progress.restart();
     }
     settings.probes = probes;
     settings.probes_on_output = as_baked;
