@@ -322,19 +322,18 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             size_t output_splits = 0, pending_splits = 0, output_candidates = 0;
             GatherEnd end = GatherEnd::kDone;
             // The stage's progress: the first gathers 80% (measured on the main job: 30 s of
-            // 38), each refinement pass an equal part of the rest, half its centroid gathers.
-            const double first_share = refinement.passes > 0 ? 0.8 : 1.0;
-            const double pass_share = (1.0 - first_share) / std::max(1, refinement.passes);
-            auto pass_start = [&](int pass) {
-                return pass == 0 ? 0.0 : first_share + pass_share * (pass - 1);
-            };
+            // 38), each refinement pass an equal step of the rest, its centroid gathers the
+            // first half of the step.
+            const double first = refinement.passes > 0 ? 0.8 : 1.0;
+            const double step = (1.0 - first) / std::max(1, refinement.passes);
             for (int pass = 0;; ++pass) {
                 VertexGatherStats pass_stats;
-                const double from = pass == 0 ? 0.0 : pass_start(pass) + 0.5 * pass_share;
-                const double to = pass == 0 ? first_share : pass_start(pass) + pass_share;
+                const std::array<double, 2> share =
+                    pass == 0 ? std::array{0.0, first}
+                              : std::array{first + step * (pass - 0.5), first + step * pass};
                 end = gather_vertex_values(output, gather, *refined, engine, &pass_stats,
                                            deadline, refinement.passes > 0 ? &cache : nullptr,
-                                           {from, to});
+                                           share);
                 if (end != GatherEnd::kDone) break;
                 gathered.vertices = pass_stats.vertices;
                 gathered.gathers += pass_stats.gathers;
@@ -345,7 +344,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                 if (deadline) done_leaves = output;
                 const OutputRefinementPass split =
                     refine_for_output(output, *refined, gather, refinement);
-                if (engine) engine->report("gather", pass_start(pass + 1) + 0.5 * pass_share);
+                if (engine) engine->report("gather", first + step * (pass + 0.5));
                 output_candidates += split.candidates;
                 pending_splits = split.split;
                 if (split.split == 0 || cancelled()) break;
