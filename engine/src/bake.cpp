@@ -205,6 +205,9 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     RadiositySettings solve_settings = solver_settings(settings);
     solve_settings.sky = &*sky;
     solve_settings.visibility = visibility->get();
+    // The vertex gathers walk from each leaf's links (final_gather.h); a re-light starts from them.
+    solve_settings.keep_links = settings.mesh == BakeSettings::Mesh::kRefined &&
+                                settings.vertex_values == BakeSettings::VertexValues::kGather;
     if (relight) {
         solve_settings.keep_links = true;
         if (relight->from) {
@@ -309,8 +312,9 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             // fully gathered. The gather itself reads the solution, which stays as solved.
             OutputRefinementSettings refinement;
             if (!settings.output_refinement) refinement.passes = 0;
-            const FinalGather gather(solver, *solution, visibility->get(), &*sky,
-                                     vertex_gather_settings(settings.vertex_rays));
+            FinalGatherSettings gather_settings = vertex_gather_settings(settings.vertex_rays);
+            gather_settings.links = solution->links.get();
+            const FinalGather gather(solver, *solution, visibility->get(), &*sky, gather_settings);
             output_leaves = RadiositySolution{solution->elements, solution->radiosity,
                                               solution->irradiance, {}, nullptr};
             RadiositySolution& output = *output_leaves;
@@ -379,8 +383,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                 report.vertex_rays = rays;
                 why = "vertex values gathered at " + std::to_string(gathered.vertices) +
                       " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
-                      std::to_string(rays) + " rays, " +
-                      number_text(seconds_since(gather_start)) + " s); " +
+                      std::to_string(rays) + " rays, " + std::to_string(gather.senders()) +
+                      " senders, " + number_text(seconds_since(gather_start)) + " s); " +
                       std::to_string(output_splits) + " leaves split where the mesh missed the "
                       "light at their centroid (" + std::to_string(output_candidates) +
                       " checked; " + std::to_string(gathered.cached) +

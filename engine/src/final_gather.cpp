@@ -102,7 +102,7 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
             g.radius2 = dot(half, half);
         }
     });
-    if (settings_.cluster_share > 0.0) {
+    if (settings_.cluster_share > 0.0 || settings_.links) {
         const ClusterTree& tree = elements.tree();
         cluster_moments_.resize(tree.node_count());
         tbb::parallel_for(size_t(0), tree.node_count(), [&](size_t c) {
@@ -145,8 +145,9 @@ Vec3f FinalGather::cluster_irradiance(uint32_t c, Vec3f x, Vec3f n) const {
 
 size_t FinalGather::rays() const { return rays_.load(std::memory_order_relaxed); }
 
-Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected) const {
-    return gather(x, triangle, index, settings_.rays, settings_.near_radii > 0.0, expected);
+Vec3f FinalGather::irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected,
+                              uint32_t leaf) const {
+    return gather(x, triangle, index, settings_.rays, settings_.near_radii > 0.0, expected, leaf);
 }
 
 bool FinalGather::sees(Vec3f x, uint32_t triangle, uint32_t e) const {
@@ -182,22 +183,32 @@ Vec3f FinalGather::regather(uint32_t e) const {
     // Seeded by the element alone: every point near it sees the same re-gathered B.
     const uint64_t index = mix_bits(0x6e6561725f6761ull ^ e);
     const Vec3f h = gather(geometry_[e].centroid, elements.triangle(e), index,
-                           settings_.near_rays, false, max_component(solution_.irradiance[e]));
+                           settings_.near_rays, false, max_component(solution_.irradiance[e]), e);
     const Vec3f rho = scene_.materials[elements.material(e)].reflectance;
     return max(solution_.radiosity[e] + rho * (h - solution_.irradiance[e]), Vec3f{});
 }
 
 Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget,
-                          bool regather_near, float expected) const {
+                          bool regather_near, float expected, uint32_t leaf) const {
     const ElementHierarchy& elements = solution_.elements;
     const Vec3f n = scene_.normal[triangle];
     const Vec3d x_double = to_double(x), n_double = normalize(to_double(n));
     const float far_spread = regather_near ? settings_.far_spread : settings_.near_far_spread;
     const double sender_budget = settings_.sender_budget * double(expected);
 
-    // Unoccluded pass over the element tree, skipping what cannot send light to x.
+    // Unoccluded pass over the element tree, skipping what cannot send light to x. It starts
+    // from the root, or, given the solve's links and x's leaf, from the senders linked to the
+    // leaf and its ancestors (FinalGatherSettings::links).
     std::vector<Share> shares;
-    std::vector<uint32_t> stack{0};
+    std::vector<uint32_t> stack;
+    const bool linked = settings_.links && leaf < geometry_.size();
+    if (linked) {
+        for (uint32_t r = leaf; r != ElementHierarchy::kNone; r = elements.parent(r))
+            for (size_t i = 0, k = linked_sender_count(*settings_.links, r); i < k; ++i)
+                stack.push_back(linked_sender(*settings_.links, r, i));
+    } else {
+        stack.push_back(0);
+    }
     double total = 0.0;
     while (!stack.empty()) {
         const uint32_t e = stack.back();
@@ -208,24 +219,29 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         // A plane sees nothing of itself (the whole subtree of x's own triangle).
         if (surface && elements.triangle(e) == triangle) continue;
         const uint32_t k = elements.child_count(e);
-        // A far, evenly lit split surface is one sender (FinalGatherSettings::far_radii).
-        bool as_one = k > 0 && surface && settings_.far_radii > 0.0 &&
-                      spread_[e] <= far_spread && at_least_radii_away(e, x, settings_.far_radii);
+        // A split surface taken as one sender: a linked one beyond near_radii, else a far and
+        // evenly lit one (FinalGatherSettings::far_radii).
+        bool as_one = k > 0 && surface &&
+                      (linked ? at_least_radii_away(e, x, settings_.near_radii)
+                              : settings_.far_radii > 0.0 && spread_[e] <= far_spread &&
+                                    at_least_radii_away(e, x, settings_.far_radii));
         auto form_factor = [&] {
             return point_to_triangle_form_factor(x_double, n_double, geometry_[e].triangle,
                                                  Sidedness::kOneSided, FarSenders::kFarQuadrature);
         };
         double f = -1.0;  // not computed yet
-        if (k > 0 && surface && !as_one && sender_budget > 0.0 &&
+        if (k > 0 && surface && !as_one && !linked && sender_budget > 0.0 &&
             at_least_radii_away(e, x, settings_.near_radii)) {
             f = form_factor();
             as_one = f * double(spread_absolute_[e]) <= sender_budget;
         }
-        if (!surface && !cluster_moments_.empty() && expected > 0.0f &&
+        // A cluster taken as one oriented sender: a linked one that is far and wholly in front,
+        // else one that also brings little (FinalGatherSettings::cluster_share).
+        if (!surface && !cluster_moments_.empty() && (linked || expected > 0.0f) &&
             at_least_radii_away(e, x, settings_.far_radii) && in_front(geometry_[e].bounds, x, n)) {
             const Vec3f h = cluster_irradiance(e, x, n);
             const double w = double(h.x) + h.y + h.z;
-            if (max_component(h) <= settings_.cluster_share * double(expected)) {
+            if (linked || max_component(h) <= settings_.cluster_share * double(expected)) {
                 if (w > 0.0) {
                     shares.push_back({e, h, w});
                     total += w;
@@ -248,6 +264,7 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
         total += w;
     }
 
+    senders_.fetch_add(shares.size(), std::memory_order_relaxed);
     Vec3f out = direct_.evaluate({x, x, x}, n, triangle, mix_bits(settings_.seed ^ index)).irradiance;
     if (!(total > 0.0)) return out;
     if (!visibility_) {

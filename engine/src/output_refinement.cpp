@@ -75,7 +75,8 @@ OutputRefinementPass refine_for_output(RadiositySolution& solution, const Refine
         const uint64_t index = mix_bits(0x6f75747075745f72ull ^ (uint64_t(c.object) << 32) ^ e);
         const float g = max_component(gather.irradiance(elements.centroid(e), elements.triangle(e),
                                                         index,
-                                                        max_component(solution.irradiance[e])));
+                                                        max_component(solution.irradiance[e]),
+                                                        gather.solved_element(elements, e)));
         split[i] = std::fabs(g - c.interpolated) > tolerance * std::max(g, floor);
     });
 

@@ -112,6 +112,14 @@ size_t link_count(const SolvedLinks& links) {
     return n;
 }
 
+size_t linked_sender_count(const SolvedLinks& links, uint32_t e) {
+    return e < links.links.size() ? links.links[e].size() : 0;
+}
+
+uint32_t linked_sender(const SolvedLinks& links, uint32_t e, size_t i) {
+    return links.links[e][i].sender;
+}
+
 namespace {
 
 class Solver {

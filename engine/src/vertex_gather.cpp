@@ -4,6 +4,7 @@
 #include <array>
 #include <atomic>
 #include <cstring>
+#include <tuple>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -44,25 +45,21 @@ Adjacency adjacency(const RefinedObject& r) {
     return a;
 }
 
-// Whether each vertex shares its position with another vertex of the same side of the object
-// (a copy made where the light jumps).
-std::vector<uint8_t> shared_positions(const RefinedObject& r) {
+// Whether each vertex is one of the copies made where the light jumps (refined_mesh.h, step 4):
+// they share their identity (source vertices, weights and side). Vertices that only share a
+// position (a hard edge or a UV seam of the input) are distinct surfaces, gathered as any other.
+std::vector<uint8_t> jump_copies(const RefinedObject& r) {
     std::vector<uint32_t> order(r.vertices.size());
     for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
     auto key = [&](uint32_t v) {
-        const Vec3f& p = r.vertices[v].position;
-        std::array<uint32_t, 4> bits;
-        std::memcpy(bits.data(), &p.x, 4);
-        std::memcpy(bits.data() + 1, &p.y, 4);
-        std::memcpy(bits.data() + 2, &p.z, 4);
-        bits[3] = r.vertices[v].back;
-        return bits;
+        const RefinedVertex& x = r.vertices[v];
+        return std::tie(x.source, x.weight, x.back);
     };
     std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key(a) < key(b); });
-    std::vector<uint8_t> shared(r.vertices.size(), 0);
+    std::vector<uint8_t> copy(r.vertices.size(), 0);
     for (size_t i = 1; i < order.size(); ++i)
-        if (key(order[i]) == key(order[i - 1])) shared[order[i]] = shared[order[i - 1]] = 1;
-    return shared;
+        if (key(order[i]) == key(order[i - 1])) copy[order[i]] = copy[order[i - 1]] = 1;
+    return copy;
 }
 
 }  // namespace
@@ -123,15 +120,15 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
     // The values go to copies, moved into the mesh only once every vertex is gathered.
     std::vector<std::vector<Vec3f>> irradiance(mesh.objects.size()),
         radiosity(mesh.objects.size());
-    std::vector<std::vector<uint8_t>> shared_by_object(mesh.objects.size());
+    std::vector<std::vector<uint8_t>> copy_by_object(mesh.objects.size());
     for (size_t o = 0; o < mesh.objects.size() && !stop; ++o) {
         const RefinedObject& r = mesh.objects[o];
         if (r.irradiance.empty()) continue;
         irradiance[o] = r.irradiance;
         radiosity[o] = r.radiosity;
         const Adjacency adjacent = adjacency(r);
-        shared_by_object[o] = shared_positions(r);
-        const std::vector<uint8_t>& shared = shared_by_object[o];
+        copy_by_object[o] = jump_copies(r);
+        const std::vector<uint8_t>& jump_copy = copy_by_object[o];
         const bool with_radiosity = !r.radiosity.empty();
         tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(r.vertices.size()), 64),
                           [&](const tbb::blocked_range<uint32_t>& range) {
@@ -145,10 +142,12 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
                 float area = 0.0f;
                 uint32_t count = 0;
                 float expected = 0.0f;  // area-weighted sum of the leaves' H (largest channel)
+                uint32_t leaf = 0;        // the element of its largest triangle
+                float largest = -1.0f;
             };
             std::vector<Plane> planes;
             for (uint32_t v = range.begin(); v != range.end(); ++v) {
-                if (cache && !shared[v])
+                if (cache && !jump_copy[v])
                     if (const VertexValueCache::Values* known = cache->find(o, r.vertices[v])) {
                         irradiance[o][v] = known->irradiance;
                         if (with_radiosity) radiosity[o][v] = known->radiosity;
@@ -171,6 +170,10 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
                     same->area += r.area[i];
                     same->expected += r.area[i] * max_component(solution.irradiance[r.element[i]]);
                     ++same->count;
+                    if (r.area[i] > same->largest) {
+                        same->largest = r.area[i];
+                        same->leaf = r.element[i];
+                    }
                 }
                 if (planes.empty()) continue;  // no triangle uses it: keeps its fitted value
                 Vec3f h{}, b{};
@@ -179,10 +182,12 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
                     const Plane& p = planes[g];
                     Vec3f x = r.vertices[v].position;
                     x = x + (p.centroid_sum * (1.0f / float(p.count)) - x) *
-                                (shared[v] ? kSplitInset : kInset);
+                                (jump_copy[v] ? kSplitInset : kInset);
                     const uint64_t index = (uint64_t(o) << 40) ^ (uint64_t(v) << 4) ^ g;
                     const float expected = p.area > 0.0f ? p.expected / p.area : 0.0f;
-                    const Vec3f hg = gather.irradiance(x, p.triangle, index, expected);
+                    const Vec3f hg =
+                        gather.irradiance(x, p.triangle, index, expected,
+                                          gather.solved_element(solution.elements, p.leaf));
                     const Material& m = solver.materials[solver.material[p.triangle]];
                     const float w = planes.size() == 1 ? 1.0f : std::max(p.area, 1e-30f);
                     h += hg * w;
@@ -219,7 +224,7 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
         r.radiosity = std::move(radiosity[o]);
         if (cache)
             for (size_t v = 0; v < r.vertices.size(); ++v)
-                if (!shared_by_object[o][v])
+                if (!copy_by_object[o][v])
                     cache->insert(o, r.vertices[v],
                                   {r.irradiance[v], r.radiosity.empty() ? Vec3f{} : r.radiosity[v]});
     }

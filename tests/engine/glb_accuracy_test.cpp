@@ -134,11 +134,17 @@ void check_glb(const char* label, const ImportedScene& imported, const Lighting&
     // nearest GLB triangle here), so only float rounding of positions and weights differs.
     double largest_difference = 0.0;
     size_t largest_at = 0;
+    // Relative to the probe's value, or, at a dark probe, to a hundredth of the mean: there the
+    // rounding of the barycentric weights acts on brighter corners than the result.
+    double mean = 0.0;
+    for (const Vec3f& v : baked.on_output_mesh)
+        if (std::isfinite(channel_sum(v))) mean += channel_sum(v) / double(baked.probes.size());
     for (size_t i = 0; i < baked.probes.size(); ++i) {
         const double a = channel_sum(from_file->irradiance[i]);
         const double b = channel_sum(baked.on_output_mesh[i]);
         ASSERT_TRUE(std::isfinite(b)) << "probe " << i << " has no value on the output mesh";
-        const double difference = std::abs(a - b) / std::max({std::abs(a), std::abs(b), 1e-6});
+        const double difference =
+            std::abs(a - b) / std::max({std::abs(a), std::abs(b), 0.01 * mean, 1e-6});
         if (difference > largest_difference) {
             largest_difference = difference;
             largest_at = i;

@@ -24,8 +24,9 @@
 //
 // Cost: the unoccluded pass is linear in the leaf count (boxes behind the point's tangent
 // plane and unlit clusters are skipped), the rays are the budget, and each near sender costs
-// one more such pass (with fewer rays). Meant for probes (hundreds to thousands of points), not
-// for every vertex of a large scene.
+// one more such pass (with fewer rays). Meant for probes (hundreds to thousands of points). At
+// every vertex of a scene it walks from the solve's links instead (FinalGatherSettings::links),
+// whose count per leaf the solver keeps bounded.
 #pragma once
 
 #include <array>
@@ -89,6 +90,17 @@ struct FinalGatherSettings {
     // axis-aligned surfaces at the centroid; the error is the far-field one of the solver's own
     // cluster links. Its rays go to points on its triangles. 0 turns it off.
     double cluster_share = 0.0;
+    // The solve's links (not owned; null: none; RadiositySettings::keep_links). A point given
+    // the leaf it lies on then walks from the senders linked to that leaf and its ancestors, the
+    // solver's partition of what lights it, instead of from the root, and takes each as it is:
+    // the solver's oracle chose its level for a receiver that holds the point. Only near the
+    // point does it go further down: a split surface within near_radii to its leaves (which are
+    // re-gathered, above), a cluster that is not far_radii away or not wholly in front to its
+    // children. far_spread, sender_budget and cluster_share then play no part.
+    // Why: the walk from the root, with the budgets above, ends at thousands of senders a point
+    // where a leaf has tens of links, to spend a few hundred rays (vertex_gather.cpp has the
+    // figures).
+    const SolvedLinks* links = nullptr;
 };
 
 class FinalGather {
@@ -102,15 +114,25 @@ public:
     // H at point x on scene triangle `triangle` (on its front side, normal = its front normal).
     // `index` decorrelates points (a probe's number). `expected`: roughly the H expected there
     // (FinalGatherSettings::sender_budget; 0 = none).
-    Vec3f irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected = 0.0f) const;
+    // `leaf`: the solution's leaf element that holds x, if known (FinalGatherSettings::links).
+    Vec3f irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected = 0.0f,
+                     uint32_t leaf = ElementHierarchy::kNone) const;
 
-    // Shadow rays traced so far (all threads).
+    // The element of the solution that holds element e of `extended`, a copy of its hierarchy
+    // whose leaves may have been split since (output refinement): e or an ancestor.
+    uint32_t solved_element(const ElementHierarchy& extended, uint32_t e) const {
+        while (e != ElementHierarchy::kNone && e >= geometry_.size()) e = extended.parent(e);
+        return e;
+    }
+
+    // Shadow rays traced so far, and senders gathered from (all threads, second gathers too).
     size_t rays() const;
+    size_t senders() const { return senders_.load(std::memory_order_relaxed); }
 
 private:
     // The gather at x; near senders re-gathered when regather_near.
     Vec3f gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget, bool regather_near,
-                 float expected) const;
+                 float expected, uint32_t leaf) const;
     // Leaf e's B with its irradiance gathered at its centroid (FinalGatherSettings::near_radii),
     // computed once per element and kept for the other points near it.
     Vec3f regathered_radiosity(uint32_t e) const;
@@ -138,7 +160,7 @@ private:
     std::vector<ClusterMoments> cluster_moments_;
     // The light (W/m^2 per channel, before visibility) cluster c sends to x with normal n.
     Vec3f cluster_irradiance(uint32_t c, Vec3f x, Vec3f n) const;
-    mutable std::atomic<size_t> rays_{0};
+    mutable std::atomic<size_t> rays_{0}, senders_{0};
     // Per element, its re-gathered B once known: kRegatherNone, kRegatherBusy (one thread is
     // computing it; the others wait) or kRegatherDone.
     static constexpr uint8_t kRegatherNone = 0, kRegatherBusy = 1, kRegatherDone = 2;

@@ -198,6 +198,11 @@ struct RadiositySettings {
 bool compatible_start(const SolvedLinks& links, const ClusterTree& tree,
                       const RadiositySettings& settings, std::string* why = nullptr);
 size_t link_count(const SolvedLinks& links);
+// The senders that receiver element e gathers from over its own links (not its ancestors'):
+// over e and its ancestors, the solver's partition of everything that sends e light. Elements
+// beyond those of the solve (split later) have none.
+size_t linked_sender_count(const SolvedLinks& links, uint32_t e);
+uint32_t linked_sender(const SolvedLinks& links, uint32_t e, size_t i);
 
 struct RadiosityStats {
     size_t links = 0;
