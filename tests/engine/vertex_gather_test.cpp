@@ -4,14 +4,19 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <memory>
+#include <set>
+#include <tuple>
 
 #include <tbb/task_arena.h>
 
 #include "clusterbake/form_factor.h"
 #include "clusterbake/refined_mesh.h"
+#include "clusterbake/scene_generators.h"
 #include "solved_scene.h"
 #include "test_scenes.h"
 
@@ -105,6 +110,46 @@ TEST(VertexGather, ACancelStopsIt) {
     EXPECT_EQ(gather_vertex_values(*s->solution, gather, *mesh, &progress),
               GatherEnd::kCancelled);
     EXPECT_EQ(gather.rays(), 0u);
+}
+
+TEST(VertexGather, OnlyTheCopiesAtJumpsAreGatheredAgainFromACache) {
+    // A vertex that shares its position with another of a different identity (the generated
+    // Cornell box's faces meet at hard edges: each face has its own vertices) is a surface of
+    // its own, not a copy made where the light jumps: a second gather of the same mesh takes it,
+    // like every vertex but the copies, from the cache.
+    const std::unique_ptr<testing::SolvedScene> s = solve(make_cornell_box(), 0.1);
+    ASSERT_TRUE(s);
+    const std::vector<uint32_t> roots = all_roots(*s->solution, s->scene.triangle_count());
+    Expected<RefinedMesh> mesh = build_refined_mesh(s->scene, *s->solution, roots);
+    ASSERT_TRUE(mesh) << mesh.status().to_string();
+    size_t vertices = 0, copies = 0, hard_edge = 0;
+    for (const RefinedObject& r : mesh->objects) {
+        vertices += r.vertices.size();
+        std::map<std::tuple<std::array<uint32_t, 3>, std::array<double, 3>, bool>, int> identities;
+        std::map<std::tuple<float, float, float>, std::set<std::array<uint32_t, 3>>> at_position;
+        for (const RefinedVertex& v : r.vertices) {
+            ++identities[{v.source, v.weight, v.back}];
+            at_position[{v.position.x, v.position.y, v.position.z}].insert(v.source);
+        }
+        for (const auto& [identity, count] : identities) copies += count > 1 ? count : 0;
+        for (const auto& [position, sources] : at_position) hard_edge += sources.size() > 1;
+    }
+    ASSERT_GT(copies, 0u);     // the blocks' contact shadows
+    ASSERT_GT(hard_edge, 0u);  // positions shared by vertices of different identities
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    VertexValueCache cache;
+    VertexGatherStats first, second;
+    ASSERT_EQ(gather_vertex_values(*s->solution, gather, *mesh, nullptr, &first, std::nullopt,
+                                   &cache),
+              GatherEnd::kDone);
+    EXPECT_EQ(first.cached, 0u);
+    ASSERT_EQ(gather_vertex_values(*s->solution, gather, *mesh, nullptr, &second, std::nullopt,
+                                   &cache),
+              GatherEnd::kDone);
+    std::printf("  %zu vertices, %zu copies at jumps, %zu positions shared across hard edges; "
+                "%zu cached the second time\n",
+                vertices, copies, hard_edge, second.cached);
+    EXPECT_EQ(second.cached, vertices - copies);
 }
 
 }  // namespace
