@@ -177,7 +177,11 @@ public:
             if (Status s = prepare_leaves(); !s) return s;
             sweep_links_.build(elements_, links_);
             normalise();
-            if (Status s = solve(); !s) return s;
+            // A solve that only guides the next round's refinement need not go to the final
+            // tolerance (RadiositySettings::guiding_tolerance_per_eps).
+            solved_to_ =
+                std::max(settings_.tolerance, settings_.guiding_tolerance_per_eps * settings_.eps);
+            if (Status s = solve(solved_to_); !s) return s;
             seconds_per_solved_link_ =
                 std::chrono::duration<double>(Clock::now() - solve_start).count() /
                 double(std::max<size_t>(link_count(), 1));
@@ -185,6 +189,11 @@ public:
             // A round that split only a handful of links moved the solution too little for the
             // next to find more (kNegligibleSplits).
             if (round > 0 && double(refined) < kNegligibleSplits * double(link_count())) break;
+        }
+        // The links have not changed since the last solve: it goes on to the final tolerance.
+        if (solved_to_ > settings_.tolerance) {
+            if (Status s = solve(settings_.tolerance); !s) return s;
+            solved_to_ = settings_.tolerance;
         }
         count_statistics();
         estimate_error();
@@ -884,7 +893,7 @@ private:
         b_lower_[e] = b_lo;
     }
 
-    Status solve() {
+    Status solve(double tolerance) {
         has_solved_ = true;
         double largest = std::max(max_emission(), 1e-30);
         for (int s = 0; s < settings_.max_sweeps; ++s) {
@@ -900,7 +909,7 @@ private:
             // rho 0.9999 stopped 27% short after 3 sweeps on the change alone.
             const Vec3f h = ambient_term();
             const double ahead = double(max_component(max(h, -h))) * max_reflectance_;
-            if (std::max(change, ahead) / largest < settings_.tolerance) break;
+            if (std::max(change, ahead) / largest < tolerance) break;
             if (settings_.ambient_correction) apply_ambient(h);
         }
         return Status::ok();
@@ -1038,6 +1047,7 @@ private:
     bool cancelled_ = false;
     bool cut_short_ = false;
     bool has_solved_ = false;
+    double solved_to_ = 0.0;  // the tolerance of the last solve (0: none yet)
     Clock::time_point start_;
     RadiosityStats stats_;
 };
@@ -1050,6 +1060,8 @@ Status RadiositySettings::validate() const {
         return {StatusCode::kInvalidInput, "min_area_fraction must be in (0, 1]"};
     if (!(tolerance > 0.0 && tolerance < 1.0))
         return {StatusCode::kInvalidInput, "tolerance must be in (0, 1)"};
+    if (!(guiding_tolerance_per_eps >= 0.0 && guiding_tolerance_per_eps <= 1.0))
+        return {StatusCode::kInvalidInput, "guiding_tolerance_per_eps must be in [0, 1]"};
     if (max_sweeps < 1 || max_sweeps > 1'000'000)
         return {StatusCode::kInvalidInput, "max_sweeps must be in [1, 1e6]"};
     if (max_refine_rounds < 1 || max_refine_rounds > 100)

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <cstdio>
 #include <string_view>
 #include <vector>
@@ -453,6 +454,45 @@ TEST(RadiosityMethods, JacobiAndGaussSeidelReachTheSameAnswer) {
     for (int mode = 1; mode < 4; ++mode)
         for (size_t t = 0; t < b[0].size(); ++t)
             EXPECT_NEAR(b[mode][t].x, b[0][t].x, 2e-3 * b[0][t].x) << "mode " << mode << " triangle " << t;
+}
+
+TEST(RadiosityMethods, GuidingSolvesStopEarlyAndTheLastOneStillConverges) {
+    // RadiositySettings::guiding_tolerance_per_eps: on the generated furnished room at eps 0.1,
+    // the solves between refinement rounds stop at 1e-2 instead of 1e-4, which must save sweeps,
+    // while the last solve still ends below the final tolerance, with the room's mean B (area
+    // weighted, per material) within 1% of the solve that took every round to 1e-4: measured
+    // 0.66% (25 sweeps against 10), and 0.68% with both solved to 1e-6, so the difference is
+    // that of their refinements (0.3% more links guided), not of convergence.
+    const Scene scene = make_furnished_room(1);
+    ClusterTree trees[2];  // each solution refers to its tree
+    std::optional<RadiositySolution> solved[2];
+    for (int guided = 0; guided < 2; ++guided) {
+        RadiositySettings settings;
+        settings.eps = 0.1;
+        settings.guiding_tolerance_per_eps = guided ? 0.1 : 0.0;
+        Expected<RadiositySolution> solution = solve_with_rays(scene, trees[guided], settings);
+        ASSERT_TRUE(solution) << solution.status().to_string();
+        EXPECT_LT(solution->stats.final_change, settings.tolerance) << "guided " << guided;
+        EXPECT_GT(solution->stats.refine_rounds, 2u);
+        solved[guided] = std::move(*solution);
+    }
+    std::vector<double> mean[2], area(scene.materials.size(), 0.0);
+    for (int k = 0; k < 2; ++k) mean[k].assign(scene.materials.size(), 0.0);
+    for (uint32_t t = 0; t < scene.triangle_count(); ++t) {
+        area[scene.material[t]] += scene.area[t];
+        for (int k = 0; k < 2; ++k)
+            mean[k][scene.material[t]] +=
+                scene.area[t] * max_component(solved[k]->triangle_radiosity(t));
+    }
+    double worst = 0.0;
+    for (size_t m = 0; m < area.size(); ++m)
+        if (mean[0][m] > 0.0) worst = std::max(worst, std::fabs(mean[1][m] / mean[0][m] - 1.0));
+    std::printf("  sweeps %zu with every solve to the tolerance, %zu guided; links %zu and %zu; "
+                "mean B per material apart by %.2e at most\n",
+                solved[0]->stats.sweeps, solved[1]->stats.sweeps, solved[0]->stats.links,
+                solved[1]->stats.links, worst);
+    EXPECT_LT(solved[1]->stats.sweeps, solved[0]->stats.sweeps);
+    EXPECT_LT(worst, 0.01);
 }
 
 TEST(RadiosityMethods, QuadraticInitialLinkingMatchesTheClosedFormToo) {

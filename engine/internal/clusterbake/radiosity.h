@@ -168,6 +168,13 @@ struct RadiositySettings {
     // Gauss-Seidel: a solve ends when the largest change of B in a sweep falls below
     // tolerance times the largest B. Range (0, 1). Default 1e-4.
     double tolerance = 1e-4;
+    // The tolerance of the solves between refinement rounds, per unit of eps (never below
+    // `tolerance`): they only feed the oracle, which compares link errors with eps times the
+    // scene's B, so B known to a tenth of that steers it as well as B fully converged; the last
+    // solve goes on to `tolerance`. Measured on ../shared's subpass scene under a sky at eps 0.3:
+    // 351 sweeps and a 49 s solve with every solve to 1e-4, 205 and 36 s with 0.1, the links
+    // within 0.3%. 0: every solve to `tolerance`. Range [0, 1].
+    double guiding_tolerance_per_eps = 0.1;
     int max_sweeps = 500;           // per solve; range [1, 1e6]
     int max_refine_rounds = 8;      // refine <-> solve alternations; range [1, 100]
     int form_factor_samples = 4;    // receiver points per surface link (sampling.h patterns)
