@@ -312,9 +312,9 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             // fully gathered. The gather itself reads the solution, which stays as solved.
             OutputRefinementSettings refinement;
             if (!settings.output_refinement) refinement.passes = 0;
-            FinalGatherSettings gather_settings = vertex_gather_settings(settings.vertex_rays);
-            gather_settings.links = solution->links.get();
-            const FinalGather gather(solver, *solution, visibility->get(), &*sky, gather_settings);
+            const FinalGather gather(
+                solver, *solution, visibility->get(), &*sky,
+                vertex_gather_settings(settings.vertex_rays, solution->links.get()));
             output_leaves = RadiositySolution{solution->elements, solution->radiosity,
                                               solution->irradiance, {}, nullptr};
             RadiositySolution& output = *output_leaves;

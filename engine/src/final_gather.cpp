@@ -41,16 +41,11 @@ bool in_front(const Bounds3f& b, Vec3f x, Vec3f n) {
 }
 
 // Per split surface element, how far its leaves' B spread: (max - min) / mean of the largest
-// channel (`relative`; infinite for an unlit one) and max - min (`absolute`); 0 for leaves and
-// clusters (never gathered as one).
-struct Spreads {
-    std::vector<float> relative, absolute;
-};
-
-Spreads leaf_spreads(const RadiositySolution& solution) {
+// channel (infinite for an unlit one); 0 for leaves and clusters (never gathered as one).
+std::vector<float> leaf_spreads(const RadiositySolution& solution) {
     const ElementHierarchy& elements = solution.elements;
     std::vector<Vec3f> lo(elements.size()), hi(elements.size());
-    Spreads out{std::vector<float>(elements.size(), 0.0f), std::vector<float>(elements.size(), 0.0f)};
+    std::vector<float> out(elements.size(), 0.0f);
     // Children of a split surface have larger ids than their parent: one pass from the end.
     for (size_t i = elements.size(); i-- > 0;) {
         const uint32_t e = uint32_t(i);
@@ -64,8 +59,8 @@ Spreads leaf_spreads(const RadiositySolution& solution) {
         }
         const float mean = max_component(solution.radiosity[e]);
         if (k == 0) continue;
-        out.absolute[e] = max_component(hi[e] - lo[e]);
-        out.relative[e] = mean > 0.0f ? out.absolute[e] / mean : INFINITY;
+        const float spread = max_component(hi[e] - lo[e]);
+        out[e] = mean > 0.0f ? spread / mean : INFINITY;
     }
     return out;
 }
@@ -82,9 +77,7 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
       settings_(settings),
       regather_state_(solution.elements.size()), regathered_(solution.elements.size()),
       geometry_(solution.elements.size()) {
-    Spreads spreads = leaf_spreads(solution);
-    spread_ = std::move(spreads.relative);
-    spread_absolute_ = std::move(spreads.absolute);
+    spread_ = leaf_spreads(solution);
     // Every point's walk asks these of many elements: once per element here.
     const ElementHierarchy& elements = solution.elements;
     tbb::parallel_for(size_t(0), elements.size(), [&](size_t i) {
@@ -102,7 +95,7 @@ FinalGather::FinalGather(const Scene& scene, const RadiositySolution& solution,
             g.radius2 = dot(half, half);
         }
     });
-    if (settings_.cluster_share > 0.0 || settings_.links) {
+    if (settings_.cluster_share > 0.0) {
         const ClusterTree& tree = elements.tree();
         cluster_moments_.resize(tree.node_count());
         tbb::parallel_for(size_t(0), tree.node_count(), [&](size_t c) {
@@ -194,7 +187,6 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
     const Vec3f n = scene_.normal[triangle];
     const Vec3d x_double = to_double(x), n_double = normalize(to_double(n));
     const float far_spread = regather_near ? settings_.far_spread : settings_.near_far_spread;
-    const double sender_budget = settings_.sender_budget * double(expected);
 
     // Unoccluded pass over the element tree, skipping what cannot send light to x. It starts
     // from the root, or, given the solve's links and x's leaf, from the senders linked to the
@@ -225,23 +217,13 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
                       (linked ? at_least_radii_away(e, x, settings_.near_radii)
                               : settings_.far_radii > 0.0 && spread_[e] <= far_spread &&
                                     at_least_radii_away(e, x, settings_.far_radii));
-        auto form_factor = [&] {
-            return point_to_triangle_form_factor(x_double, n_double, geometry_[e].triangle,
-                                                 Sidedness::kOneSided, FarSenders::kFarQuadrature);
-        };
-        double f = -1.0;  // not computed yet
-        if (k > 0 && surface && !as_one && !linked && sender_budget > 0.0 &&
-            at_least_radii_away(e, x, settings_.near_radii)) {
-            f = form_factor();
-            as_one = f * double(spread_absolute_[e]) <= sender_budget;
-        }
-        // A cluster taken as one oriented sender: a linked one that is far and wholly in front,
-        // else one that also brings little (FinalGatherSettings::cluster_share).
-        if (!surface && !cluster_moments_.empty() && (linked || expected > 0.0f) &&
+        // A far cluster that brings little, as one oriented sender (FinalGatherSettings::
+        // cluster_share).
+        if (!surface && !cluster_moments_.empty() && expected > 0.0f &&
             at_least_radii_away(e, x, settings_.far_radii) && in_front(geometry_[e].bounds, x, n)) {
             const Vec3f h = cluster_irradiance(e, x, n);
-            const double w = double(h.x) + h.y + h.z;
-            if (linked || max_component(h) <= settings_.cluster_share * double(expected)) {
+            if (max_component(h) <= settings_.cluster_share * double(expected)) {
+                const double w = double(h.x) + h.y + h.z;
                 if (w > 0.0) {
                     shares.push_back({e, h, w});
                     total += w;
@@ -253,7 +235,9 @@ Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_bu
             for (uint32_t i = 0; i < k; ++i) stack.push_back(elements.child(e, i));
             continue;
         }
-        if (f < 0.0) f = form_factor();
+        const double f = point_to_triangle_form_factor(x_double, n_double, geometry_[e].triangle,
+                                                       Sidedness::kOneSided,
+                                                       FarSenders::kFarQuadrature);
         if (!(f > 0.0)) continue;
         const bool near = regather_near && k == 0 && f >= settings_.near_min_form_factor &&
                           !at_least_radii_away(e, x, settings_.near_radii) &&

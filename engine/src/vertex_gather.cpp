@@ -86,13 +86,19 @@ void VertexValueCache::insert(size_t object, const RefinedVertex& v, const Value
     objects_[object].emplace(key(v), values);
 }
 
-FinalGatherSettings vertex_gather_settings(int rays) {
+FinalGatherSettings vertex_gather_settings(int rays, const SolvedLinks* links) {
     FinalGatherSettings s;
     s.rays = rays;
-    // Measured on the furnished room at eps 0.03 (34k vertices, 2 cores): 23 s without either,
-    // 10 s with both, the GLB's RMS error at 200 probes 24.1% and 25.0%; on the Cornell box of
-    // ../shared 5.8% and 6.2%.
-    s.sender_budget = 0.003;
+    // Measured on ../shared's subpass scene under a sky at eps 0.3 (112k vertices, no output
+    // refinement, 2 cores): 61 s from the root with sender and cluster budgets, 52 s from the
+    // links; with output refinement the whole bake went from 263 s to 130 s (this and the jump
+    // copies found by identity). The GLB's error went down with it: the Cornell box of ../shared
+    // (600 probes) 4.97% to 4.39%, the furnished room at eps 0.1 25.3% to 24.3%.
+    s.links = links;
+    // Far clusters that bring little taken as one: measured on the furnished room at eps 0.03
+    // (34k vertices, walking from the root) 23 s without, 10 s with, and with a sender budget
+    // for split surfaces (since made unneeded by the links), the GLB's RMS error at 200 probes
+    // 24.1% and 25.0%; on the Cornell box of ../shared 5.8% and 6.2%.
     s.cluster_share = 0.02;
     // Half the probes' rays for the second gathers and the sky: zfight (sky) at eps 0.1 kept its
     // GLB error (0.98%) in 80% of the time, the Cornell box at eps 0.03 5.9% (6.2% with 512

@@ -279,44 +279,6 @@ TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {
     EXPECT_LT(worst, 2e-3);
 }
 
-TEST(FinalGather, SendersWithinTheBudgetGatheredAsOneChangeLittle) {
-#ifdef CLUSTERBAKE_SANITIZED
-    GTEST_SKIP() << "an accuracy comparison of 600 gathers; the sanitizers check the same code in VertexGather";
-#endif
-    // FinalGatherSettings::sender_budget and cluster_share, as the bake's vertex gathers use
-    // them, on the generated furnished room: at the centroids of 300 of its triangles, each
-    // point's expected H its leaf's, the values must stay within 1% RMS (3% at worst) of the
-    // gather without them, and differ somewhere. Without shadow rays, so that the gathers differ
-    // by the lumping alone.
-    const std::unique_ptr<SolvedScene> s = solve(make_furnished_room(1), 0.3);
-    ASSERT_TRUE(s);
-    const FinalGatherSettings lumping = vertex_gather_settings(4096);
-    const FinalGather exact(s->scene, *s->solution, nullptr, nullptr);
-    const FinalGather lumped(s->scene, *s->solution, nullptr, nullptr, lumping);
-    const size_t n = s->scene.triangle_count(), step = std::max<size_t>(1, n / 300);
-    double sum2 = 0.0, worst = 0.0;
-    size_t lit = 0, differ = 0;
-    for (size_t t = 0; t < n; t += step) {
-        const Vec3f x = (s->scene.p0[t] + s->scene.p1[t] + s->scene.p2[t]) * (1.0f / 3.0f);
-        const float expected = max_component(s->solution->triangle_irradiance(uint32_t(t)));
-        const double a = max_component(exact.irradiance(x, uint32_t(t), t));
-        const double b = max_component(lumped.irradiance(x, uint32_t(t), t, expected));
-        if (!(a > 0.0)) continue;
-        ++lit;
-        const double e = std::fabs(b - a) / a;
-        sum2 += e * e;
-        worst = std::max(worst, e);
-        differ += a != b;
-    }
-    const double rms = lit ? std::sqrt(sum2 / double(lit)) : 0.0;
-    std::printf("  %zu lit points: %zu differ, RMS %.2e, worst %.2e relative\n", lit, differ, rms,
-                worst);
-    EXPECT_GT(lit, 100u);
-    EXPECT_GT(differ, lit / 2);
-    EXPECT_LT(rms, 0.01);
-    EXPECT_LT(worst, 0.03);
-}
-
 TEST(FinalGather, WalkingFromTheLinksChangesLittleAndVisitsFewSenders) {
 #ifdef CLUSTERBAKE_SANITIZED
     GTEST_SKIP() << "an accuracy comparison of 600 gathers; the sanitizers check the same code in VertexGather";
@@ -324,9 +286,8 @@ TEST(FinalGather, WalkingFromTheLinksChangesLittleAndVisitsFewSenders) {
     // FinalGatherSettings::links, as the bake's vertex gathers use them, on the generated
     // furnished room: at the centroids of 300 of its triangles, each given the leaf that holds
     // it, the values must stay within 1% RMS (3% at worst) of the whole tree's leaf-by-leaf
-    // gather, from under half of its senders and fewer than the walk from the root with the
-    // vertex gathers' budgets (sender_budget, cluster_share). Without shadow rays, so that the
-    // gathers differ by the senders alone.
+    // gather, from under half of its senders. Without shadow rays, so that the gathers differ by
+    // the senders alone.
     RadiositySettings settings;
     settings.eps = 0.3;
     settings.keep_links = true;
@@ -335,11 +296,9 @@ TEST(FinalGather, WalkingFromTheLinksChangesLittleAndVisitsFewSenders) {
     ASSERT_TRUE(solved) << solved.status().to_string();
     const SolvedScene& s = **solved;
     ASSERT_TRUE(s.solution->links);
-    FinalGatherSettings from_links = vertex_gather_settings(4096);
-    from_links.links = s.solution->links.get();
+    const FinalGatherSettings from_links = vertex_gather_settings(4096, s.solution->links.get());
     const FinalGather whole(s.scene, *s.solution, nullptr, nullptr);
     const FinalGather linked(s.scene, *s.solution, nullptr, nullptr, from_links);
-    const FinalGather lumped(s.scene, *s.solution, nullptr, nullptr, vertex_gather_settings(4096));
     const ElementHierarchy& elements = s.solution->elements;
     const size_t n = s.scene.triangle_count(), step = std::max<size_t>(1, n / 300);
     double sum2 = 0.0, worst = 0.0;
@@ -349,10 +308,9 @@ TEST(FinalGather, WalkingFromTheLinksChangesLittleAndVisitsFewSenders) {
         // A triangle's centroid is its middle child's, all the way down.
         uint32_t leaf = elements.element_of_triangle(uint32_t(t));
         while (elements.child_count(leaf) > 0) leaf = elements.child(leaf, 3);
-        const float expected = max_component(s.solution->irradiance[leaf]);
         const double a = max_component(whole.irradiance(x, uint32_t(t), t));
+        const float expected = max_component(s.solution->irradiance[leaf]);
         const double b = max_component(linked.irradiance(x, uint32_t(t), t, expected, leaf));
-        lumped.irradiance(x, uint32_t(t), t, expected);
         if (!(a > 0.0)) continue;
         ++lit;
         const double e = std::fabs(b - a) / a;
@@ -361,13 +319,12 @@ TEST(FinalGather, WalkingFromTheLinksChangesLittleAndVisitsFewSenders) {
     }
     const double rms = lit ? std::sqrt(sum2 / double(lit)) : 0.0;
     std::printf("  %zu lit points: RMS %.2e, worst %.2e relative; senders %zu from the links, "
-                "%zu from the root, %zu from the root within the budgets\n",
-                lit, rms, worst, linked.senders(), whole.senders(), lumped.senders());
+                "%zu from the root\n",
+                lit, rms, worst, linked.senders(), whole.senders());
     EXPECT_GT(lit, 100u);
     EXPECT_LT(rms, 0.01);
     EXPECT_LT(worst, 0.03);
     EXPECT_LT(linked.senders() * 2, whole.senders());
-    EXPECT_LT(linked.senders(), lumped.senders());
 }
 
 }  // namespace

@@ -28,6 +28,7 @@ constexpr double kPi = 3.14159265358979323846;
 std::unique_ptr<testing::SolvedScene> solve(Scene scene, double eps) {
     RadiositySettings settings;
     settings.eps = eps;
+    settings.keep_links = true;  // the vertex gathers walk from them, as the bake's do
     Expected<std::unique_ptr<testing::SolvedScene>> solved =
         testing::solve_with_visibility(std::move(scene), settings);
     EXPECT_TRUE(solved) << solved.status().to_string();
@@ -44,7 +45,8 @@ RefinedMesh gathered_mesh(const testing::SolvedScene& s, const std::vector<uint3
                           VertexGatherStats* stats = nullptr) {
     Expected<RefinedMesh> mesh = build_refined_mesh(s.scene, *s.solution, roots);
     EXPECT_TRUE(mesh) << mesh.status().to_string();
-    const FinalGather gather(s.scene, *s.solution, s.visibility.get(), nullptr);
+    const FinalGather gather(s.scene, *s.solution, s.visibility.get(), nullptr,
+                             vertex_gather_settings(4096, s.solution->links.get()));
     EXPECT_EQ(gather_vertex_values(*s.solution, gather, *mesh, nullptr, stats),
               GatherEnd::kDone);
     return std::move(*mesh);
@@ -104,7 +106,8 @@ TEST(VertexGather, ACancelStopsIt) {
     const std::vector<uint32_t> roots = all_roots(*s->solution, s->scene.triangle_count());
     Expected<RefinedMesh> mesh = build_refined_mesh(s->scene, *s->solution, roots);
     ASSERT_TRUE(mesh);
-    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr,
+                             vertex_gather_settings(4096, s->solution->links.get()));
     Progress progress;
     progress.cancel();
     EXPECT_EQ(gather_vertex_values(*s->solution, gather, *mesh, &progress),
@@ -136,7 +139,8 @@ TEST(VertexGather, OnlyTheCopiesAtJumpsAreGatheredAgainFromACache) {
     }
     ASSERT_GT(copies, 0u);     // the blocks' contact shadows
     ASSERT_GT(hard_edge, 0u);  // positions shared by vertices of different identities
-    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
+    const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr,
+                             vertex_gather_settings(4096, s->solution->links.get()));
     VertexValueCache cache;
     VertexGatherStats first, second;
     ASSERT_EQ(gather_vertex_values(*s->solution, gather, *mesh, nullptr, &first, std::nullopt,

@@ -76,30 +76,24 @@ struct FinalGatherSettings {
     double far_radii = 3.0;
     float far_spread = 0.1f;
     float near_far_spread = 0.5f;
-    // And, given the irradiance a point expects (irradiance()'s `expected`, e.g. the solver's H
-    // there), any split surface beyond near_radii whose form factor from the point times the
-    // spread of its leaves' B (largest minus smallest, the largest channel) is at most
-    // sender_budget times that: the error of taking its average B is then at most that share of
-    // the point's light. Why: a point's walk otherwise visits every lit leaf in front of it, so
-    // gathering at every vertex of a scene would cost vertices times leaves. 0 turns it off.
-    double sender_budget = 0.0;
-    // With an `expected` H, a cluster at least far_radii of its radii away and wholly in front
-    // of the point is gathered as one oriented sender when it brings at most cluster_share of
-    // that H: its triangles' B A binned by the major axis of their normals (6 bins), each bin
-    // sending max(0, sum B A n . u) toward direction u, from the cluster's centroid. Exact for
+    // Given the irradiance a point expects (irradiance()'s `expected`, e.g. the solver's H
+    // there), a cluster at least far_radii of its radii away and wholly in front of the point is
+    // gathered as one oriented sender when it brings at most cluster_share of that H: its
+    // triangles' B A binned by the major axis of their normals (6 bins), each bin sending
+    // max(0, sum B A n . u) toward direction u, from the cluster's centroid. Exact for
     // axis-aligned surfaces at the centroid; the error is the far-field one of the solver's own
-    // cluster links. Its rays go to points on its triangles. 0 turns it off.
+    // cluster links (6% at 3 radii from a lamp), which is why only clusters that bring little
+    // are. Its rays go to points on its triangles. 0 turns it off.
     double cluster_share = 0.0;
     // The solve's links (not owned; null: none; RadiositySettings::keep_links). A point given
     // the leaf it lies on then walks from the senders linked to that leaf and its ancestors, the
     // solver's partition of what lights it, instead of from the root, and takes each as it is:
     // the solver's oracle chose its level for a receiver that holds the point. Only near the
     // point does it go further down: a split surface within near_radii to its leaves (which are
-    // re-gathered, above), a cluster that is not far_radii away or not wholly in front to its
-    // children. far_spread, sender_budget and cluster_share then play no part.
-    // Why: the walk from the root, with the budgets above, ends at thousands of senders a point
-    // where a leaf has tens of links, to spend a few hundred rays (vertex_gather.cpp has the
-    // figures).
+    // re-gathered, above), a cluster to its children unless cluster_share takes it as one.
+    // far_spread plays no part then.
+    // Why: the walk from the root visits every lit leaf in front of the point, so gathering at
+    // every vertex of a scene would cost vertices times leaves (vertex_gather.cpp has figures).
     const SolvedLinks* links = nullptr;
 };
 
@@ -113,8 +107,8 @@ public:
 
     // H at point x on scene triangle `triangle` (on its front side, normal = its front normal).
     // `index` decorrelates points (a probe's number). `expected`: roughly the H expected there
-    // (FinalGatherSettings::sender_budget; 0 = none).
-    // `leaf`: the solution's leaf element that holds x, if known (FinalGatherSettings::links).
+    // (FinalGatherSettings::cluster_share; 0 = none). `leaf`: the solution's leaf element that
+    // holds x, if known (FinalGatherSettings::links).
     Vec3f irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected = 0.0f,
                      uint32_t leaf = ElementHierarchy::kNone) const;
 
@@ -151,7 +145,6 @@ private:
     DirectLight direct_;
     FinalGatherSettings settings_;
     std::vector<float> spread_;  // per element: relative spread of its leaves' B
-    std::vector<float> spread_absolute_;  // per element: largest minus smallest leaf B
     // Per cluster (element ids below the tree's node count; empty rows for its leaves): sum of
     // B A n over its triangles, per normal bin (+x, -x, +y, -y, +z, -z) and channel.
     struct ClusterMoments {

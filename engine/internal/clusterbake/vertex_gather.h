@@ -38,10 +38,9 @@
 
 namespace clusterbake {
 
-// The final gather's settings for vertices: `rays` shadow rays a point, split surfaces and far
-// clusters taken as one sender where that changes the point's light little (sender_budget,
-// cluster_share; vertex_gather.cpp says what was measured).
-FinalGatherSettings vertex_gather_settings(int rays);
+// The final gather's settings for vertices: `rays` shadow rays a point, each point walking from
+// its leaf's `links` (FinalGatherSettings::links; vertex_gather.cpp says what was measured).
+FinalGatherSettings vertex_gather_settings(int rays, const SolvedLinks* links);
 
 struct VertexGatherStats {
     size_t vertices = 0;  // vertices given gathered values
