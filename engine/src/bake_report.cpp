@@ -15,7 +15,7 @@ std::string report_json(const BakeReport& r, int indent) {
     json stages = json::array();
     for (const StageReport& st : r.stages)
         stages.push_back({{"name", st.name}, {"ran", st.ran}, {"seconds", st.seconds},
-                          {"why", st.why}});
+                          {"why", st.why}, {"peak_rss_mb", st.peak_rss_mb}});
     out["stages"] = stages;
     out["links"] = r.links;
     out["elements"] = r.elements;

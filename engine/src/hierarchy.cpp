@@ -10,6 +10,7 @@
 #include "clusterbake/embree_device.h"
 #include "clusterbake/enclosed_sides.h"
 #include "clusterbake/hash.h"
+#include "clusterbake/peak_memory.h"
 #include "prepared_hierarchy.h"
 
 namespace clusterbake {
@@ -52,12 +53,12 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
         info.enclosed_back_sides = out->two_sided.enclosed_left_out;
         info.solver_triangles = solver.triangle_count();
         if (info.twins + info.enclosed_back_sides > 0)
-            info.stages.push_back(
+            info.stages.push_back(with_peak_memory(
                 {"two_sided", true, seconds_since(start),
                  std::to_string(info.twins) +
                      " triangle(s) of doubleSided materials: one twin each, facing the other way; " +
                      std::to_string(info.enclosed_back_sides) +
-                     " back side(s) facing into a closed solid left out (enclosed_sides.h)"});
+                     " back side(s) facing into a closed solid left out (enclosed_sides.h)"}));
         else
             info.stages.push_back({"two_sided", false, 0.0, "no doubleSided material"});
 
@@ -81,8 +82,8 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
                     loaded = true;
                     info.cache = "hit";
                     info.load_seconds = seconds_since(start);
-                    info.stages.push_back(
-                        {"load", true, info.load_seconds, "cache hit: " + info.location});
+                    info.stages.push_back(with_peak_memory(
+                        {"load", true, info.load_seconds, "cache hit: " + info.location}));
                     info.stages.push_back(
                         {"build", false, 0.0, "cache hit: loaded from " + info.location});
                     if (engine_progress) engine_progress->report("load", 1.0);
@@ -102,14 +103,16 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
             if (store) {
                 info.cache = "miss";
                 info.stages.push_back({"load", false, 0.0, "cache miss: no valid " + info.location});
-                info.stages.push_back({"build", true, info.build_seconds,
-                                       "cache miss: built and stored as " + info.location});
+                info.stages.push_back(
+                    with_peak_memory({"build", true, info.build_seconds,
+                                      "cache miss: built and stored as " + info.location}));
                 const std::vector<uint8_t> bytes = serialize_cluster_tree(out->tree, info.key);
                 if (Status s = store->put(name, bytes); !s)
                     info.warnings.push_back("cannot write cache file: " + s.message());
             } else {
                 info.stages.push_back({"load", false, 0.0, "no hierarchy store (no --cache-dir)"});
-                info.stages.push_back({"build", true, info.build_seconds, "no store: built"});
+                info.stages.push_back(
+                    with_peak_memory({"build", true, info.build_seconds, "no store: built"}));
             }
         }
         return HierarchyHandle(std::move(out));

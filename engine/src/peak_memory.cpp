@@ -10,4 +10,9 @@ double peak_rss_mb() {
     return double(usage.ru_maxrss) / 1024.0;
 }
 
+StageReport with_peak_memory(StageReport stage) {
+    if (stage.ran && stage.peak_rss_mb == 0.0) stage.peak_rss_mb = peak_rss_mb();
+    return stage;
+}
+
 }  // namespace clusterbake

@@ -163,6 +163,7 @@ TEST_F(CliBake, BakesTheCornellBoxWithAReport) {
                             "final_change", "peak_rss_mb", "eps", "output"})
         EXPECT_TRUE(report.contains(key)) << key << " missing in " << report.dump();
     ASSERT_TRUE(report["stages"].is_array()) << report.dump();
+    double peak = 0.0;  // each stage's peak memory as it ended: never less than the last one's
     for (const json& s : report["stages"]) {
         ASSERT_TRUE(s.is_object()) << s.dump();
         EXPECT_TRUE(s["name"].is_string()) << s.dump();
@@ -170,7 +171,17 @@ TEST_F(CliBake, BakesTheCornellBoxWithAReport) {
         EXPECT_TRUE(s["seconds"].is_number()) << s.dump();
         ASSERT_TRUE(s["why"].is_string()) << s.dump();
         EXPECT_FALSE(s["why"].get<std::string>().empty()) << s.dump();
+        ASSERT_TRUE(s.contains("peak_rss_mb") && s["peak_rss_mb"].is_number()) << s.dump();
+        const double stage_peak = s["peak_rss_mb"].get<double>();
+        if (!s["ran"].get<bool>()) {
+            EXPECT_EQ(stage_peak, 0.0) << s.dump();
+            continue;
+        }
+        EXPECT_GT(stage_peak, 0.0) << s.dump();
+        EXPECT_GE(stage_peak, peak) << s.dump();
+        peak = std::max(peak, stage_peak);
     }
+    EXPECT_LE(peak, report["peak_rss_mb"].get<double>());
     for (const char* name : {"import", "build", "solve", "export"}) {
         const json* stage = find_stage(report, name);
         ASSERT_NE(stage, nullptr) << "no stage " << name << " in " << report.dump();

@@ -1,9 +1,15 @@
 // The peak resident memory of this process so far, for reports and benchmarks.
 #pragma once
 
+#include "clusterbake/clusterbake.h"
+
 namespace clusterbake {
 
 // MiB (getrusage's ru_maxrss; Linux reports kilobytes).
 double peak_rss_mb();
+
+// `stage`, if it ran and has no peak yet, with its peak_rss_mb set to the peak so far: recorded
+// as each stage ends, so that a report shows which stage raised it.
+StageReport with_peak_memory(StageReport stage);
 
 }  // namespace clusterbake
