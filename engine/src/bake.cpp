@@ -41,6 +41,12 @@ double seconds_since(Clock::time_point start) {
 
 constexpr float kInvPi = 0.318309886f;
 
+// The report's stages, each recorded as it ends, with the peak memory at that moment.
+struct StageLog {
+    std::vector<StageReport>& stages;
+    void push_back(StageReport stage) { stages.push_back(with_peak_memory(std::move(stage))); }
+};
+
 struct VertexValues {
     BakedVertexValues values;
     size_t clamped = 0;  // vertex channels of H or B below 0 after the fit, set to 0
@@ -170,10 +176,10 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     report.hierarchy_cache = hierarchy.info.cache;
     report.double_sided_twins = hierarchy.info.twins;
     report.enclosed_back_sides = hierarchy.info.enclosed_back_sides;
-    std::vector<StageReport>& stages = report.stages;
-    stages.push_back(
-        with_peak_memory({"import", true, imported.seconds, "always: the scene to bake"}));
-    stages.insert(stages.end(), hierarchy.info.stages.begin(), hierarchy.info.stages.end());
+    StageLog stages{report.stages};
+    stages.push_back({"import", true, imported.seconds, "always: the scene to bake"});
+    report.stages.insert(report.stages.end(), hierarchy.info.stages.begin(),
+                         hierarchy.info.stages.end());
 
     // The light of this request, in copies of the scene's materials and lights; the hierarchy
     // and the imported scene stay as they are for other bakes.
@@ -197,8 +203,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     Expected<std::unique_ptr<EmbreeVisibility>> visibility =
         EmbreeVisibility::create(solver, visibility_options);
     if (!visibility) return visibility.status();
-    stages.push_back(with_peak_memory({"visibility", true, seconds_since(start),
-                      "shadow rays for the solver's links (Embree scene)"}));
+    stages.push_back({"visibility", true, seconds_since(start),
+                      "shadow rays for the solver's links (Embree scene)"});
     if (cancelled()) return kCancelledStatus;
 
     // ---- solve
@@ -236,7 +242,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
         relight->solved = std::make_shared<const RelightLinks>(
             RelightLinks{hierarchy.shared_from_this(), solution->links});
     const bool bf = settings.oracle == BakeSettings::Oracle::kBf;
-    stages.push_back(with_peak_memory({"solve", true, seconds_since(start),
+    stages.push_back({"solve", true, seconds_since(start),
                       "always: hierarchical radiosity, eps " + number_text(settings.eps) +
                           (bf ? ", BF oracle" : ", error-driven oracle") +
                           (settings.sharp ? ", sharp changes resolved"
@@ -245,17 +251,17 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                           (report.links_reused
                                ? "; re-lit from " + std::to_string(stats.reused_links) +
                                      " links of an earlier bake"
-                               : std::string())}));
+                               : std::string())});
     {
         std::string why;
         if (!solver.lights.empty())
             why += std::to_string(solver.lights.size()) + " punctual light(s)";
         if (sky->emits()) why += std::string(why.empty() ? "" : " and ") + "a sky";
-        stages.push_back(with_peak_memory({"direct_light", !why.empty(), 0.0,
+        stages.push_back({"direct_light", !why.empty(), 0.0,
                           why.empty() ? "no punctual light, no sky: only escape rays for the "
                                         "energy normalisation"
                                       : why + ": " + std::to_string(stats.direct_rays) +
-                                            " rays, part of the solve"}));
+                                            " rays, part of the solve"});
     }
 
     // ---- export (the vertex gathers first, their own progress stage)
@@ -449,10 +455,10 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     }
     if (settings.mesh == BakeSettings::Mesh::kOriginal)
         gather_stage.why = "mesh original: its vertex values are L2-fitted";
-    stages.push_back(with_peak_memory(gather_stage));
-    stages.push_back(with_peak_memory({"export", true, seconds_since(start) - gather_stage.seconds,
+    stages.push_back(gather_stage);
+    stages.push_back({"export", true, seconds_since(start) - gather_stage.seconds,
                       export_why + "; COLOR_0 (" + (radiance ? "radiance" : "lighting") +
-                          ") and _IRRADIANCE"}));
+                          ") and _IRRADIANCE"});
     if (cancelled()) return kCancelledStatus;
 
     // ---- probes
@@ -485,7 +491,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                     .irradiance;
             why += "; also read off the output mesh";
         }
-        stages.push_back(with_peak_memory({"probes", true, seconds_since(start), why}));
+        stages.push_back({"probes", true, seconds_since(start), why});
     }
 
     // ---- preview
@@ -507,11 +513,11 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             if (!exr) return exr.status();
             result.preview_exr = std::move(*exr);
         }
-        stages.push_back(with_peak_memory({"preview", true, seconds_since(start),
+        stages.push_back({"preview", true, seconds_since(start),
                           std::string("preview: ") +
                               (scene.camera ? "the glTF camera" : "automatic view") + ", " +
                               std::to_string(preview_options.width) + " x " +
-                              std::to_string(preview_options.height)}));
+                              std::to_string(preview_options.height)});
     }
     if (cancelled()) return kCancelledStatus;
 
