@@ -4,6 +4,7 @@
 #include <array>
 #include <atomic>
 #include <cstring>
+#include <mutex>
 #include <tuple>
 #include <vector>
 
@@ -117,6 +118,8 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
     const Scene& solver = solution.elements.scene();
     const Clock::time_point start = Clock::now();
     std::atomic<size_t> gathers{0}, done{0}, cached{0};
+    std::mutex report_mutex;
+    size_t reported = 0;  // the vertex count of the last progress report
     // A deadline already past ends the gathers before they start.
     std::atomic<bool> out_of_time{deadline && start >= *deadline};
     std::atomic<bool> stop{out_of_time.load()};
@@ -205,9 +208,16 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
                 if (with_radiosity) radiosity[o][v] = b * (1.0f / weight);
             }
             const size_t finished = done.fetch_add(range.size()) + range.size();
-            if (progress)
-                progress->report("gather", share[0] + (share[1] - share[0]) * double(finished) /
-                                                           double(total));
+            if (progress) {
+                // Batches end on several threads at once: only a count beyond the last one
+                // reported is reported, so that the fraction never goes back.
+                const std::lock_guard<std::mutex> lock(report_mutex);
+                if (finished > reported) {
+                    reported = finished;
+                    progress->report("gather", share[0] + (share[1] - share[0]) *
+                                                              double(finished) / double(total));
+                }
+            }
             if (deadline && finished < total &&
                 start + (Clock::now() - start) * (double(total) / double(finished)) > *deadline) {
                 out_of_time = true;

@@ -163,7 +163,10 @@ TEST_F(CliBake, BakesTheCornellBoxWithAReport) {
                             "final_change", "peak_rss_mb", "eps", "output"})
         EXPECT_TRUE(report.contains(key)) << key << " missing in " << report.dump();
     ASSERT_TRUE(report["stages"].is_array()) << report.dump();
-    double peak = 0.0;  // each stage's peak memory as it ended: never less than the last one's
+    // Each stage's peak memory as it ended: never less than the last one's, from the bake's own
+    // stages on (the import's is stamped when the bake begins, after the hierarchy's stages).
+    double peak = 0.0;
+    bool bake_stages = false;
     for (const json& s : report["stages"]) {
         ASSERT_TRUE(s.is_object()) << s.dump();
         EXPECT_TRUE(s["name"].is_string()) << s.dump();
@@ -178,7 +181,10 @@ TEST_F(CliBake, BakesTheCornellBoxWithAReport) {
             continue;
         }
         EXPECT_GT(stage_peak, 0.0) << s.dump();
-        EXPECT_GE(stage_peak, peak) << s.dump();
+        bake_stages = bake_stages || s["name"] == "visibility";
+        if (bake_stages) {
+            EXPECT_GE(stage_peak, peak) << s.dump();
+        }
         peak = std::max(peak, stage_peak);
     }
     EXPECT_LE(peak, report["peak_rss_mb"].get<double>());

@@ -133,7 +133,8 @@ struct StageReport {
     bool ran = false;
     double seconds = 0.0;
     std::string why;    // why it ran or not, for the reader of the report
-    // The process's peak resident memory (MiB) when the stage ended; 0 if it did not run.
+    // The process's peak resident memory (MiB) when the stage ended (the import's: when the bake
+    // began, after the hierarchy's stages); 0 if it did not run.
     double peak_rss_mb = 0.0;
 };
 
