@@ -212,9 +212,11 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     RadiositySettings solve_settings = solver_settings(settings);
     solve_settings.sky = &*sky;
     solve_settings.visibility = visibility->get();
+    // The refined mesh's vertex values gathered at the vertices (the export below).
+    const bool gather_values = settings.mesh == BakeSettings::Mesh::kRefined &&
+                               settings.vertex_values == BakeSettings::VertexValues::kGather;
     // The vertex gathers walk from each leaf's links (final_gather.h); a re-light starts from them.
-    solve_settings.keep_links = settings.mesh == BakeSettings::Mesh::kRefined &&
-                                settings.vertex_values == BakeSettings::VertexValues::kGather;
+    solve_settings.keep_links = gather_values;
     if (relight) {
         solve_settings.keep_links = true;
         if (relight->from) {
@@ -265,8 +267,6 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     }
 
     // ---- export (the vertex gathers first, their own progress stage)
-    const bool gather_values = settings.mesh == BakeSettings::Mesh::kRefined &&
-                               settings.vertex_values == BakeSettings::VertexValues::kGather;
     begin(gather_values ? "gather" : "export");
     start = Clock::now();
     const bool radiance = settings.output == BakeSettings::Output::kRadiance;
