@@ -20,7 +20,6 @@
 #include "clusterbake/gltf_export.h"
 #include "clusterbake/image.h"
 #include "clusterbake/lit_scene.h"
-#include "clusterbake/output_coarsening.h"
 #include "clusterbake/output_refinement.h"
 #include "clusterbake/peak_memory.h"
 #include "clusterbake/probes.h"
@@ -297,24 +296,16 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
     Scene preview_scene;  // what the preview draws: the exported triangles, corner values
     std::vector<std::array<Vec3f, 3>> preview_corners;
     std::optional<RefinedMesh> refined_mesh;
-    // The leaves the refined mesh shows: the solution's, or, with gathered vertex values, their
-    // copy merged by output coarsening and split by output refinement.
+    // The leaves the refined mesh shows: the solution's, or their copy split by output
+    // refinement.
     std::optional<RadiositySolution> output_leaves;
     std::string export_why;
     // The vertex gathers run inside the export but are reported as their own stage.
     StageReport gather_stage{"gather", false, 0.0,
                              "the vertex values are L2-fitted to the leaves (vertex_values: fit)"};
     if (settings.mesh == BakeSettings::Mesh::kRefined) {
-        if (gather_values) {
-            output_leaves = RadiositySolution{solution->elements, solution->radiosity,
-                                              solution->irradiance, {}, nullptr};
-            if (settings.output_coarsening)
-                for (const std::vector<uint32_t>* roots : {&output_element, &back_element})
-                    report.output_merges +=
-                        coarsen_for_output(output_leaves->elements, *solution, *roots, {});
-        }
-        Expected<RefinedMesh> refined = build_refined_mesh(
-            scene, output_leaves ? *output_leaves : *solution, output_element, back_element);
+        Expected<RefinedMesh> refined =
+            build_refined_mesh(scene, *solution, output_element, back_element);
         if (!refined) return refined.status();
         if (cancelled()) return kCancelledStatus;
         if (gather_values) {
@@ -331,6 +322,8 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
             const FinalGather gather(
                 solver, *solution, visibility->get(), &*sky,
                 vertex_gather_settings(settings.vertex_rays, solution->links.get()));
+            output_leaves = RadiositySolution{solution->elements, solution->radiosity,
+                                              solution->irradiance, {}, nullptr};
             RadiositySolution& output = *output_leaves;
             VertexValueCache cache;
             VertexGatherStats gathered;
@@ -398,10 +391,7 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                 why = "vertex values gathered at " + std::to_string(gathered.vertices) +
                       " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
                       std::to_string(rays) + " rays, " + std::to_string(gather.senders()) +
-                      " senders, " + std::to_string(gather.regathers()) +
-                      " near leaves re-gathered, " + number_text(seconds_since(gather_start)) +
-                      " s); " + std::to_string(report.output_merges) +
-                      " split elements merged where their solved light is linear; " +
+                      " senders, " + number_text(seconds_since(gather_start)) + " s); " +
                       std::to_string(output_splits) + " leaves split where the mesh missed the "
                       "light at their centroid (" + std::to_string(output_candidates) +
                       " checked; " + std::to_string(gathered.cached) +

@@ -35,7 +35,6 @@ std::string report_json(const BakeReport& r, int indent) {
     out["mesh"] = s.mesh == BakeSettings::Mesh::kRefined ? "refined" : "original";
     out["sharp"] = s.sharp;
     out["output_refinement"] = s.output_refinement;
-    out["output_coarsening"] = s.output_coarsening;
     out["double_sided"] =
         s.double_sided == BakeSettings::DoubleSided::kBrighter ? "brighter" : "both";
     out["output_back_sides"] = r.output_back_sides;
@@ -55,7 +54,6 @@ std::string report_json(const BakeReport& r, int indent) {
     out["probe_rays"] = r.probe_rays;
     out["vertex_rays"] = r.vertex_rays;
     out["output_splits"] = r.output_splits;
-    out["output_merges"] = r.output_merges;
     out["relight"] = {{"links_reused", r.links_reused},
                       {"reused_links", r.reused_links},
                       {"why", r.relight_why}};

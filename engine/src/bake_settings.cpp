@@ -20,7 +20,6 @@ constexpr SettingKey kKeys[] = {
     {"vertex_values", "string", "\"gather\"", "\"gather\" | \"fit\""},
     {"vertex_rays", "integer", "512", "[1, 65536]"},
     {"output_refinement", "boolean", "true", ""},
-    {"output_coarsening", "boolean", "true", ""},
     {"double_sided", "string", "\"both\"", "\"both\" | \"brighter\""},
     {"output", "string", "\"lighting\"", "\"lighting\" | \"radiance\""},
     {"exposure", "number", "1", "(0, 1e30]"},
@@ -178,7 +177,6 @@ Status parse_key(const std::string& key, const json& v, BakeOptions& o) {
     if (key == "preview_height") return set_int(s.preview_height, 16, 8192);
     if (key == "sharp") return set_bool(s.sharp);
     if (key == "output_refinement") return set_bool(s.output_refinement);
-    if (key == "output_coarsening") return set_bool(s.output_coarsening);
     if (key == "unlit") return set_bool(s.unlit);
     if (key == "preview") return set_bool(s.preview);
     if (key == "preview_exr") return set_bool(s.preview_exr);

@@ -59,11 +59,6 @@ Bounds3f ElementHierarchy::bounds(uint32_t e) const {
 uint32_t ElementHierarchy::subdivide(uint32_t e) {
     CB_CHECK(is_surface(e));
     if (first_child_[e] != kNone) return first_child_[e];
-    if (const auto it = merged_.find(e); it != merged_.end()) {
-        first_child_[e] = it->second;
-        merged_.erase(it);
-        return first_child_[e];
-    }
     const std::array<Vec3f, 3> c = corners(e);
     const uint32_t t = triangle(e);
     const float quarter = area(e) * 0.25f;
@@ -83,29 +78,6 @@ uint32_t ElementHierarchy::subdivide(uint32_t e) {
         level_.push_back(depth);
     }
     return first;
-}
-
-void ElementHierarchy::merge(uint32_t e) {
-    CB_CHECK(is_surface(e));
-    if (first_child_[e] == kNone) return;
-    merged_.emplace(e, first_child_[e]);
-    first_child_[e] = kNone;
-}
-
-size_t ElementHierarchy::restore(uint32_t e) {
-    size_t restored = 0;
-    std::vector<uint32_t> stack{e};
-    while (!stack.empty()) {
-        const uint32_t x = stack.back();
-        stack.pop_back();
-        if (merged(x)) {
-            subdivide(x);
-            ++restored;
-        }
-        if (first_child_[x] != kNone)
-            for (uint32_t k = 0; k < 4; ++k) stack.push_back(first_child_[x] + k);
-    }
-    return restored;
 }
 
 void ElementHierarchy::rebind(const Scene& scene) {

@@ -164,7 +164,6 @@ Vec3f FinalGather::regathered_radiosity(uint32_t e) const {
     uint8_t expected = kRegatherNone;
     if (state.compare_exchange_strong(expected, kRegatherBusy, std::memory_order_acquire)) {
         regathered_[e] = regather(e);
-        regathers_.fetch_add(1, std::memory_order_relaxed);
         state.store(kRegatherDone, std::memory_order_release);
         return regathered_[e];
     }
@@ -180,24 +179,6 @@ Vec3f FinalGather::regather(uint32_t e) const {
                            settings_.near_rays, false, max_component(solution_.irradiance[e]), e);
     const Vec3f rho = scene_.materials[elements.material(e)].reflectance;
     return max(solution_.radiosity[e] + rho * (h - solution_.irradiance[e]), Vec3f{});
-}
-
-uint32_t FinalGather::solved_leaf(const ElementHierarchy& extended, uint32_t e, Vec3f x) const {
-    while (e != ElementHierarchy::kNone && e >= geometry_.size()) e = extended.parent(e);
-    const ElementHierarchy& solved = solution_.elements;
-    while (e != ElementHierarchy::kNone && solved.is_surface(e) && solved.child_count(e) == 4) {
-        const std::array<Vec3f, 3>& c = solved.corners(e);
-        const Vec3f n = cross(c[1] - c[0], c[2] - c[0]);
-        // Barycentric coordinates of x's projection, unnormalised (they sum to |n|^2): corner
-        // child k holds the points whose coordinate k is at least half, the middle child (3)
-        // the others.
-        const float b[3] = {dot(cross(c[2] - c[1], x - c[1]), n),
-                            dot(cross(c[0] - c[2], x - c[2]), n),
-                            dot(cross(c[1] - c[0], x - c[0]), n)};
-        const int k = b[0] >= b[1] ? (b[0] >= b[2] ? 0 : 2) : (b[1] >= b[2] ? 1 : 2);
-        e = solved.child(e, b[k] >= 0.5f * dot(n, n) ? uint32_t(k) : 3u);
-    }
-    return e;
 }
 
 Vec3f FinalGather::gather(Vec3f x, uint32_t triangle, uint64_t index, int ray_budget,

@@ -59,17 +59,10 @@ OutputRefinementPass refine_for_output(RadiositySolution& solution, const Refine
                 }
             const bool can_split = elements.is_surface(e) && elements.child_count(e) == 0 &&
                                    elements.level(e) + 1 < kMaxRefinedLevel;
-            const bool spread = hi - lo > 2.0f * tolerance * std::max(lo, floor);
-            if (can_split && (spread || elements.merged(e))) {
+            if (can_split && hi - lo > 2.0f * tolerance * std::max(lo, floor)) {
                 const std::optional<Vec3f> value = refined_irradiance_at(
                     r, std::span(order).subspan(i, end - i), to_double(elements.centroid(e)));
-                const float interpolated = max_component(*value);
-                // A merged leaf (output_coarsening.h) is checked too where its corners agree
-                // but miss its solved mean: corners that all lie in a contact's darkness.
-                const float solved = max_component(solution.irradiance[e]);
-                if (spread ||
-                    std::fabs(interpolated - solved) > tolerance * std::max(solved, floor))
-                    candidates.push_back({e, o, interpolated});
+                candidates.push_back({e, o, max_component(*value)});
             }
             i = end;
         }
@@ -80,10 +73,10 @@ OutputRefinementPass refine_for_output(RadiositySolution& solution, const Refine
         const Candidate& c = candidates[i];
         const uint32_t e = c.element;
         const uint64_t index = mix_bits(0x6f75747075745f72ull ^ (uint64_t(c.object) << 32) ^ e);
-        const Vec3f x = elements.centroid(e);
-        const float g = max_component(gather.irradiance(x, elements.triangle(e), index,
+        const float g = max_component(gather.irradiance(elements.centroid(e), elements.triangle(e),
+                                                        index,
                                                         max_component(solution.irradiance[e]),
-                                                        gather.solved_leaf(elements, e, x)));
+                                                        gather.solved_element(elements, e)));
         split[i] = std::fabs(g - c.interpolated) > tolerance * std::max(g, floor);
     });
 
@@ -92,13 +85,8 @@ OutputRefinementPass refine_for_output(RadiositySolution& solution, const Refine
     const size_t before = elements.size();
     for (size_t i = 0; i < candidates.size(); ++i)
         if (split[i] && elements.child_count(candidates[i].element) == 0) {
-            // A merged leaf gets the solved leaves back, the others their 4 children.
-            if (elements.merged(candidates[i].element)) {
-                pass.split += elements.restore(candidates[i].element);
-            } else {
-                elements.subdivide(candidates[i].element);
-                ++pass.split;
-            }
+            elements.subdivide(candidates[i].element);
+            ++pass.split;
         }
     solution.radiosity.resize(elements.size());
     solution.irradiance.resize(elements.size());

@@ -493,23 +493,12 @@ constexpr float kJumpRatio = 3.0f;
 constexpr float kJumpFloor = 0.05f;
 
 float mean_leaf_value(const ElementHierarchy& elements, std::span<const Vec3f> values) {
-    // Walked from the triangles' roots: a merged element's descendants (output_coarsening.h)
-    // are still in the id range, but no longer leaves of the output.
     double sum = 0, area = 0;
-    std::vector<uint32_t> stack;
-    for (uint32_t t = 0; t < elements.scene().triangle_count(); ++t) {
-        stack.push_back(elements.element_of_triangle(t));
-        while (!stack.empty()) {
-            const uint32_t e = stack.back();
-            stack.pop_back();
-            const uint32_t k = elements.child_count(e);
-            for (uint32_t i = 0; i < k; ++i) stack.push_back(elements.child(e, i));
-            if (k == 0) {
-                sum += double(elements.area(e)) * max_component(values[e]);
-                area += elements.area(e);
-            }
+    for (uint32_t e = 0; e < elements.size(); ++e)
+        if (elements.is_surface(e) && elements.child_count(e) == 0) {
+            sum += double(elements.area(e)) * max_component(values[e]);
+            area += elements.area(e);
         }
-    }
     return area > 0 ? float(sum / area) : 0.0f;
 }
 

@@ -196,7 +196,7 @@ GatherEnd gather_vertex_values(const RadiositySolution& solution, const FinalGat
                     const float expected = p.area > 0.0f ? p.expected / p.area : 0.0f;
                     const Vec3f hg =
                         gather.irradiance(x, p.triangle, index, expected,
-                                          gather.solved_leaf(solution.elements, p.leaf, x));
+                                          gather.solved_element(solution.elements, p.leaf));
                     const Material& m = solver.materials[solver.material[p.triangle]];
                     const float w = planes.size() == 1 ? 1.0f : std::max(p.area, 1e-30f);
                     h += hg * w;

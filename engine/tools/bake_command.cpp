@@ -61,9 +61,6 @@ constexpr std::string_view kUsage =
     "                    with gathered vertex values, a leaf whose light inside is far from\n"
     "                    what its corners interpolate (gathered at its centroid) is split\n"
     "                    once and its new vertices gathered (output_refinement.h)\n"
-    "  --no-output-coarsening  gather at every solver leaf's corners; by default, with\n"
-    "                    gathered vertex values, leaves whose solved light is within 5% of\n"
-    "                    linear over their parent are merged first (output_coarsening.h)\n"
     "  --double-sided    a doubleSided material's surfaces: both = each side carries its own\n"
     "                    light, as two oppositely wound copies with the material made\n"
     "                    single-sided (default; refined mesh); brighter = one copy, with the\n"
@@ -103,7 +100,6 @@ struct Options {
     RadiositySettings::Oracle oracle = RadiositySettings::Oracle::kError;
     bool sharp = true;  // --no-sharp: RadiositySettings::ignore_sharp_changes
     bool output_refinement = true;  // --no-output-refinement
-    bool output_coarsening = true;  // --no-output-coarsening
     BakeSettings::DoubleSided double_sided = BakeSettings::DoubleSided::kBoth;
     std::string mesh = "refined";
     BakeSettings::VertexValues vertex_values = BakeSettings::VertexValues::kGather;
@@ -136,8 +132,6 @@ Expected<Options> parse(Args& args) {
             o.sharp = arg == "--sharp";
         } else if (arg == "--no-output-refinement") {
             o.output_refinement = false;
-        } else if (arg == "--no-output-coarsening") {
-            o.output_coarsening = false;
         } else if (arg == "--preview" || arg == "--preview-exr") {
             Expected<std::string> v = args.value_of(arg);
             if (!v) return v.status();
@@ -270,7 +264,6 @@ BakeSettings bake_settings_of(const Options& o, std::vector<Probe> probes) {
                                                           : BakeSettings::Oracle::kError;
     s.sharp = o.sharp;
     s.output_refinement = o.output_refinement;
-    s.output_coarsening = o.output_coarsening;
     s.double_sided = o.double_sided;
     s.mesh = o.mesh == "refined" ? BakeSettings::Mesh::kRefined : BakeSettings::Mesh::kOriginal;
     s.vertex_values = o.vertex_values;

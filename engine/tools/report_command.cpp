@@ -53,8 +53,8 @@ constexpr std::string_view kUsageHead =
     "  --eps-list        the refinement thresholds to bake at, each in (0, 1]\n"
     "                    (default 0.1,0.03,0.01), with each method: error (the product),\n"
     "                    bf, isotropic, jacobi, quadratic, no_sharp, fit,\n"
-    "                    no_output_refinement, no_output_coarsening,\n"
-    "                    brighter_side (report.md says what each is)\n"
+    "                    no_output_refinement, brighter_side (report.md\n"
+    "                    says what each is)\n"
     "  --probes          probe points, uniform by area over the non-emissive surfaces the bake\n"
     "                    outputs, both sides of a double-sided one (default 200)\n"
     "  --reference-spp   paths per probe of the reference, at least 2 (default 4096); its\n"
@@ -110,8 +110,6 @@ struct Method {
     bool fit = false;
     // The product's solve, its output without output refinement.
     bool no_output_refinement = false;
-    // The product's solve, its output at the solver's leaves (no output coarsening).
-    bool no_output_coarsening = false;
     // The product's solve, its output one side per double-sided triangle (the brighter).
     bool brighter_side = false;
     // Set for a method that changes only the output: its line, of baked values only (its
@@ -121,7 +119,6 @@ struct Method {
     void apply(BakeSettings& s) const {
         if (fit) s.vertex_values = BakeSettings::VertexValues::kFit;
         if (no_output_refinement) s.output_refinement = false;
-        if (no_output_coarsening) s.output_coarsening = false;
         if (brighter_side) s.double_sided = BakeSettings::DoubleSided::kBrighter;
         s.oracle = oracle;
         s.cluster_transfer = transfer;
@@ -178,13 +175,6 @@ const Method kMethods[] = {
              "like error_baked (the line no_output_refinement_baked)",
      .no_output_refinement = true,
      .baked_line = "no_output_refinement_baked"},
-    {.name = "no_output_coarsening",
-     .what = "the product's solve and gathered vertex values at every solver leaf's corners, "
-             "without merging leaves whose light is linear over their parent (bake "
-             "--no-output-coarsening), read off the output mesh like error_baked (the line "
-             "no_output_coarsening_baked)",
-     .no_output_coarsening = true,
-     .baked_line = "no_output_coarsening_baked"},
     {.name = "brighter_side",
      .what = "the product's solve with one side per double-sided triangle in its output, the one "
              "that receives more light, shown on both sides (bake --double-sided brighter), read "
@@ -921,7 +911,7 @@ int run_report(Args& args, int argc, char** argv) {
     // One polyline per method over its eps (coarse to fine, as listed), one for the reference.
     constexpr Rgb8 kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
                                 {255, 127, 14}, {227, 119, 194}, {188, 189, 34},
-                                {23, 190, 207}, {174, 199, 232}, {152, 223, 138}};
+                                {23, 190, 207}, {174, 199, 232}};
     static_assert(std::size(kColors) >= std::size(kMethods), "a colour per method");
     std::vector<PlotSeries> series;
     for (const Method& method : kMethods) {

@@ -279,45 +279,6 @@ TEST(FinalGather, FarEvenlyLitSurfacesGatheredAsOneChangeLittle) {
     EXPECT_LT(worst, 2e-3);
 }
 
-TEST(FinalGather, SolvedLeafIsTheOneThatHoldsThePoint) {
-    // solved_leaf, as the vertex gathers and output refinement ask it: from an input triangle's
-    // root, from a leaf split after the solve, and through a copy whose elements were merged.
-    std::unique_ptr<SolvedScene> s = solve(testing::floor_under_emitter(8, true), 0.002);
-    ASSERT_TRUE(s);
-    const ElementHierarchy& elements = s->solution->elements;
-    const FinalGather gather(s->scene, *s->solution, nullptr, nullptr);
-    ElementHierarchy extended = elements;
-    Pcg32 rng(7, 1);
-    size_t checked = 0, deep = 0;
-    for (uint32_t e = 0; e < elements.size(); ++e) {
-        if (!elements.is_surface(e) || elements.child_count(e) > 0) continue;
-        const std::array<Vec3f, 3>& c = elements.corners(e);
-        const TriangleSample q = uniform_triangle_sample(rng.next_double(), rng.next_double());
-        const Vec3f x = c[0] * q.w0 + c[1] * q.w1 + c[2] * q.w2;
-        const uint32_t root = elements.element_of_triangle(elements.triangle(e));
-        EXPECT_EQ(gather.solved_leaf(elements, root, x), e) << "element " << e;
-        // A child of a later split maps back to the leaf it was split from.
-        const uint32_t child = extended.subdivide(e);
-        EXPECT_EQ(gather.solved_leaf(extended, child + 2, x), e);
-        ++checked;
-        deep += elements.level(e) >= 2;
-    }
-    std::printf("  %zu leaves, %zu of them 2 or more levels below their input triangle\n",
-                checked, deep);
-    EXPECT_GT(checked, 100u);
-    EXPECT_GT(deep, 50u);
-    // Merged up to its root, a triangle still finds the solved leaf below.
-    for (uint32_t t = 0; t < s->scene.triangle_count(); ++t) {
-        const uint32_t root = elements.element_of_triangle(t);
-        if (elements.child_count(root) == 0) continue;
-        ElementHierarchy merged = elements;
-        merged.merge(root);
-        uint32_t leaf = root;
-        while (elements.child_count(leaf) > 0) leaf = elements.child(leaf, 1);
-        EXPECT_EQ(gather.solved_leaf(merged, root, elements.centroid(leaf)), leaf);
-    }
-}
-
 TEST(FinalGather, WalkingFromTheLinksChangesLittleAndVisitsFewSenders) {
 #ifdef CLUSTERBAKE_SANITIZED
     GTEST_SKIP() << "an accuracy comparison of 600 gathers; the sanitizers check the same code in VertexGather";

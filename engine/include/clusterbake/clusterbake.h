@@ -200,11 +200,6 @@ struct BakeSettings {
     // "output_refinement": with gathered vertex values, split the leaves whose gathered centroid
     // the mesh's interpolation misses, and gather the new vertices (output_refinement.h).
     bool output_refinement = true;
-    // "output_coarsening": with gathered vertex values, first merge solved leaves back into
-    // their parent where their H is within 5% of linear over it (output_coarsening.h): fewer
-    // vertices to gather; output refinement gives a merged leaf its solved leaves back where
-    // the gathered mesh misses its light.
-    bool output_coarsening = true;
     // "double_sided": "both" = each side of a doubleSided surface carries its own light, as two
     // oppositely wound single-sided copies (refined mesh; the material is made single-sided so
     // viewers cull the side facing away), "brighter" = one copy with the side that receives
@@ -336,7 +331,6 @@ struct BakeReport {
     size_t probe_rays = 0;                 // shadow rays of the final gather at the probes
     size_t vertex_rays = 0;                // shadow rays of the gather at the output vertices
     size_t output_splits = 0;              // leaves split where the mesh missed the gathered light
-    size_t output_merges = 0;              // solved leaves merged where their light is linear
     size_t output_back_sides = 0;          // input triangles whose back side is output too
     // Re-lighting (Relight): whether the solve started from an earlier bake's links, how many,
     // and why it did or did not.

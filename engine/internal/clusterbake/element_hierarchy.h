@@ -11,7 +11,6 @@
 
 #include <array>
 #include <cstdint>
-#include <unordered_map>
 #include <vector>
 
 #include "clusterbake/cluster_tree.h"
@@ -50,14 +49,8 @@ public:
     uint32_t level(uint32_t e) const { return is_cluster(e) ? 0 : level_[surface_index(e)]; }
 
     // Splits surface element e into its 4 midpoint children (no-op if already split) and
-    // returns the first child's id. A merged element gets its own children back, ids and all.
+    // returns the first child's id.
     uint32_t subdivide(uint32_t e);
-    // Makes split surface e a leaf, keeping its children for subdivide(e) (the output's
-    // coarsening, output_coarsening.h). Its descendants stay in the id range, unreachable.
-    void merge(uint32_t e);
-    bool merged(uint32_t e) const { return merged_.count(e) != 0; }
-    // Gives e back every split that merge() took below it (e included); returns how many.
-    size_t restore(uint32_t e);
 
     // The root surface element (a tree leaf) of input triangle t.
     uint32_t element_of_triangle(uint32_t t) const { return element_of_triangle_[t]; }
@@ -83,7 +76,6 @@ private:
     std::vector<uint32_t> triangle_;
     std::vector<float> surface_area_;
     std::vector<uint8_t> level_;
-    std::unordered_map<uint32_t, uint32_t> merged_;  // merged element -> its first child
 };
 
 }  // namespace clusterbake

@@ -112,17 +112,16 @@ public:
     Vec3f irradiance(Vec3f x, uint32_t triangle, uint64_t index, float expected = 0.0f,
                      uint32_t leaf = ElementHierarchy::kNone) const;
 
-    // The solution's leaf that holds point x of element e of `extended`, a copy of its
-    // hierarchy whose leaves may have been merged (output coarsening) or split (output
-    // refinement) since: e's solved ancestor, or the solved leaf below e whose triangle holds x
-    // (the nearest one, for a point just outside e).
-    uint32_t solved_leaf(const ElementHierarchy& extended, uint32_t e, Vec3f x) const;
+    // The element of the solution that holds element e of `extended`, a copy of its hierarchy
+    // whose leaves may have been split since (output refinement): e or an ancestor.
+    uint32_t solved_element(const ElementHierarchy& extended, uint32_t e) const {
+        while (e != ElementHierarchy::kNone && e >= geometry_.size()) e = extended.parent(e);
+        return e;
+    }
 
     // Shadow rays traced so far, and senders gathered from (all threads, second gathers too).
     size_t rays() const;
     size_t senders() const { return senders_.load(std::memory_order_relaxed); }
-    // Near leaves re-gathered at their centroid (FinalGatherSettings::near_radii), each once.
-    size_t regathers() const { return regathers_.load(std::memory_order_relaxed); }
 
 private:
     // The gather at x; near senders re-gathered when regather_near.
@@ -154,7 +153,7 @@ private:
     std::vector<ClusterMoments> cluster_moments_;
     // The light (W/m^2 per channel, before visibility) cluster c sends to x with normal n.
     Vec3f cluster_irradiance(uint32_t c, Vec3f x, Vec3f n) const;
-    mutable std::atomic<size_t> rays_{0}, senders_{0}, regathers_{0};
+    mutable std::atomic<size_t> rays_{0}, senders_{0};
     // Per element, its re-gathered B once known: kRegatherNone, kRegatherBusy (one thread is
     // computing it; the others wait) or kRegatherDone.
     static constexpr uint8_t kRegatherNone = 0, kRegatherBusy = 1, kRegatherDone = 2;
