@@ -391,7 +391,9 @@ Expected<BakeResult> bake_stages(const ImportedScene& imported, const Hierarchy&
                 why = "vertex values gathered at " + std::to_string(gathered.vertices) +
                       " vertices (" + std::to_string(gathered.gathers) + " gathers, " +
                       std::to_string(rays) + " rays, " + std::to_string(gather.senders()) +
-                      " senders, " + number_text(seconds_since(gather_start)) + " s); " +
+                      " senders, " + std::to_string(gather.regathers()) +
+                      " near leaves re-gathered, " + number_text(seconds_since(gather_start)) +
+                      " s); " +
                       std::to_string(output_splits) + " leaves split where the mesh missed the "
                       "light at their centroid (" + std::to_string(output_candidates) +
                       " checked; " + std::to_string(gathered.cached) +

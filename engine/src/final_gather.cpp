@@ -164,6 +164,7 @@ Vec3f FinalGather::regathered_radiosity(uint32_t e) const {
     uint8_t expected = kRegatherNone;
     if (state.compare_exchange_strong(expected, kRegatherBusy, std::memory_order_acquire)) {
         regathered_[e] = regather(e);
+        regathers_.fetch_add(1, std::memory_order_relaxed);
         state.store(kRegatherDone, std::memory_order_release);
         return regathered_[e];
     }

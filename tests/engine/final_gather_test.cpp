@@ -220,7 +220,7 @@ TEST(FinalGather, ReGathersEachNearSenderOnce) {
     }
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr);
     const ProbeResults first = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
-    const size_t first_rays = gather.rays();
+    const size_t first_rays = gather.rays(), first_regathers = gather.regathers();
     const ProbeResults again = evaluate_probes(s->scene, s->tree, *s->solution, probes, &gather);
     const size_t again_rays = gather.rays() - first_rays;
     const FinalGather alone(s->scene, *s->solution, s->visibility.get(), nullptr);
@@ -231,6 +231,10 @@ TEST(FinalGather, ReGathersEachNearSenderOnce) {
                 again_rays);
     EXPECT_LT(double(again_rays), 0.8 * double(first_rays));
     EXPECT_EQ(alone.rays(), first_rays);
+    // The count of second gathers, which the bake's gather stage reports, counts each once.
+    EXPECT_GT(first_regathers, 0u);
+    EXPECT_EQ(gather.regathers(), first_regathers);
+    EXPECT_EQ(alone.regathers(), first_regathers);
     for (size_t i = 0; i < probes.size(); ++i) {
         EXPECT_EQ(first.irradiance[i].x, again.irradiance[i].x) << i;
         EXPECT_EQ(first.irradiance[i].y, serial.irradiance[i].y) << i;

@@ -122,6 +122,8 @@ public:
     // Shadow rays traced so far, and senders gathered from (all threads, second gathers too).
     size_t rays() const;
     size_t senders() const { return senders_.load(std::memory_order_relaxed); }
+    // Near leaves re-gathered at their centroid (FinalGatherSettings::near_radii), each once.
+    size_t regathers() const { return regathers_.load(std::memory_order_relaxed); }
 
 private:
     // The gather at x; near senders re-gathered when regather_near.
@@ -153,7 +155,7 @@ private:
     std::vector<ClusterMoments> cluster_moments_;
     // The light (W/m^2 per channel, before visibility) cluster c sends to x with normal n.
     Vec3f cluster_irradiance(uint32_t c, Vec3f x, Vec3f n) const;
-    mutable std::atomic<size_t> rays_{0}, senders_{0};
+    mutable std::atomic<size_t> rays_{0}, senders_{0}, regathers_{0};
     // Per element, its re-gathered B once known: kRegatherNone, kRegatherBusy (one thread is
     // computing it; the others wait) or kRegatherDone.
     static constexpr uint8_t kRegatherNone = 0, kRegatherBusy = 1, kRegatherDone = 2;
