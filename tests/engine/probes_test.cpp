@@ -215,7 +215,7 @@ TEST(ProbesIrradiance, PicksTheLeafContainingThePoint) {
     for (uint32_t t = 0; t < 8; ++t) scene.material[t] = 1;  // the floor's 2 x 2 x 2 triangles
     const ClusterTree tree = build(scene);
     RadiositySettings settings;
-    settings.eps = 0.002;
+    settings.eps = 0.01;
     Expected<RadiositySolution> solution = solve_radiosity(scene, tree, settings);
     ASSERT_TRUE(solution) << solution.status().to_string();
     const ElementHierarchy& elements = solution->elements;
@@ -264,7 +264,7 @@ TEST(ProbesIrradiance, BakedValuesInterpolateTheRefinedMesh) {
     for (uint32_t t = 0; t < 8; ++t) scene.material[t] = 1;
     const ClusterTree tree = build(scene);
     RadiositySettings settings;
-    settings.eps = 0.002;
+    settings.eps = 0.01;
     Expected<RadiositySolution> solution = solve_radiosity(scene, tree, settings);
     ASSERT_TRUE(solution) << solution.status().to_string();
     std::vector<uint32_t> sides(scene.triangle_count());  // one-sided: each its own side

@@ -457,6 +457,10 @@ TEST(RadiosityMethods, JacobiAndGaussSeidelReachTheSameAnswer) {
 }
 
 TEST(RadiosityMethods, GuidingSolvesStopEarlyAndTheLastOneStillConverges) {
+#ifdef CLUSTERBAKE_SANITIZED
+    GTEST_SKIP() << "a comparison of two solves of the furnished room (105 s under the "
+                    "sanitizers); every other solve takes the guiding tolerance too";
+#endif
     // RadiositySettings::guiding_tolerance_per_eps: on the generated furnished room at eps 0.1,
     // the solves between refinement rounds stop at 1e-2 instead of 1e-4, which must save sweeps,
     // while the last solve still ends below the final tolerance, with the room's mean B (area

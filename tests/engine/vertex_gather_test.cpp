@@ -139,8 +139,9 @@ TEST(VertexGather, OnlyTheCopiesAtJumpsAreGatheredAgainFromACache) {
     }
     ASSERT_GT(copies, 0u);     // the blocks' contact shadows
     ASSERT_GT(hard_edge, 0u);  // positions shared by vertices of different identities
+    // Few rays: which vertices are cached does not depend on how well they are gathered.
     const FinalGather gather(s->scene, *s->solution, s->visibility.get(), nullptr,
-                             vertex_gather_settings(4096, s->solution->links.get()));
+                             vertex_gather_settings(64, s->solution->links.get()));
     VertexValueCache cache;
     VertexGatherStats first, second;
     ASSERT_EQ(gather_vertex_values(*s->solution, gather, *mesh, nullptr, &first, std::nullopt,
