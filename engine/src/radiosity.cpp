@@ -152,6 +152,11 @@ public:
         }
         if (Status s = prepare_leaves(); !s) return s;
         const uint32_t root = 0;
+        // A solve that only guides the next round's refinement need not go to the final
+        // tolerance (RadiositySettings::guiding_tolerance_per_eps); the last one does.
+        const double guiding =
+            std::max(settings_.tolerance, settings_.guiding_tolerance_per_eps * settings_.eps);
+        double solved_to = 0.0;  // the tolerance of the last solve
         for (int round = 0; round < settings_.max_refine_rounds; ++round) {
             scale_ = refinement_scale();
             // A re-lit solve refines further only where the new light asks for more than a
@@ -177,11 +182,8 @@ public:
             if (Status s = prepare_leaves(); !s) return s;
             sweep_links_.build(elements_, links_);
             normalise();
-            // A solve that only guides the next round's refinement need not go to the final
-            // tolerance (RadiositySettings::guiding_tolerance_per_eps).
-            solved_to_ =
-                std::max(settings_.tolerance, settings_.guiding_tolerance_per_eps * settings_.eps);
-            if (Status s = solve(solved_to_); !s) return s;
+            solved_to = guiding;
+            if (Status s = solve(solved_to); !s) return s;
             seconds_per_solved_link_ =
                 std::chrono::duration<double>(Clock::now() - solve_start).count() /
                 double(std::max<size_t>(link_count(), 1));
@@ -191,9 +193,8 @@ public:
             if (round > 0 && double(refined) < kNegligibleSplits * double(link_count())) break;
         }
         // The links have not changed since the last solve: it goes on to the final tolerance.
-        if (solved_to_ > settings_.tolerance) {
+        if (solved_to > settings_.tolerance) {
             if (Status s = solve(settings_.tolerance); !s) return s;
-            solved_to_ = settings_.tolerance;
         }
         count_statistics();
         estimate_error();
@@ -1047,7 +1048,6 @@ private:
     bool cancelled_ = false;
     bool cut_short_ = false;
     bool has_solved_ = false;
-    double solved_to_ = 0.0;  // the tolerance of the last solve (0: none yet)
     Clock::time_point start_;
     RadiosityStats stats_;
 };
