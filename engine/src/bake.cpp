@@ -41,12 +41,6 @@ double seconds_since(Clock::time_point start) {
 
 constexpr float kInvPi = 0.318309886f;
 
-// The report's stages, each recorded as it ends, with the peak memory at that moment.
-struct StageLog {
-    std::vector<StageReport>& stages;
-    void push_back(StageReport stage) { stages.push_back(with_peak_memory(std::move(stage))); }
-};
-
 struct VertexValues {
     BakedVertexValues values;
     size_t clamped = 0;  // vertex channels of H or B below 0 after the fit, set to 0

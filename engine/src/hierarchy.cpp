@@ -39,6 +39,7 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
         Progress* engine_progress = progress ? &progress->engine() : nullptr;
         auto out = std::make_shared<Hierarchy>();
         HierarchyInfo& info = out->info;
+        StageLog stages{info.stages};
 
         auto start = std::chrono::steady_clock::now();
         EmbreeDeviceOptions device_options;
@@ -53,14 +54,14 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
         info.enclosed_back_sides = out->two_sided.enclosed_left_out;
         info.solver_triangles = solver.triangle_count();
         if (info.twins + info.enclosed_back_sides > 0)
-            info.stages.push_back(with_peak_memory(
+            stages.push_back(
                 {"two_sided", true, seconds_since(start),
                  std::to_string(info.twins) +
                      " triangle(s) of doubleSided materials: one twin each, facing the other way; " +
                      std::to_string(info.enclosed_back_sides) +
-                     " back side(s) facing into a closed solid left out (enclosed_sides.h)"}));
+                     " back side(s) facing into a closed solid left out (enclosed_sides.h)"});
         else
-            info.stages.push_back({"two_sided", false, 0.0, "no doubleSided material"});
+            stages.push_back({"two_sided", false, 0.0, "no doubleSided material"});
 
         BuildSettings build_settings;
         build_settings.threads = settings.threads;
@@ -82,9 +83,9 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
                     loaded = true;
                     info.cache = "hit";
                     info.load_seconds = seconds_since(start);
-                    info.stages.push_back(with_peak_memory(
-                        {"load", true, info.load_seconds, "cache hit: " + info.location}));
-                    info.stages.push_back(
+                    stages.push_back(
+                        {"load", true, info.load_seconds, "cache hit: " + info.location});
+                    stages.push_back(
                         {"build", false, 0.0, "cache hit: loaded from " + info.location});
                     if (engine_progress) engine_progress->report("load", 1.0);
                 } else {
@@ -102,17 +103,15 @@ Expected<HierarchyHandle> prepare_hierarchy(const ImportedScene& scene,
             info.build_seconds = seconds_since(start);
             if (store) {
                 info.cache = "miss";
-                info.stages.push_back({"load", false, 0.0, "cache miss: no valid " + info.location});
-                info.stages.push_back(
-                    with_peak_memory({"build", true, info.build_seconds,
-                                      "cache miss: built and stored as " + info.location}));
+                stages.push_back({"load", false, 0.0, "cache miss: no valid " + info.location});
+                stages.push_back({"build", true, info.build_seconds,
+                                  "cache miss: built and stored as " + info.location});
                 const std::vector<uint8_t> bytes = serialize_cluster_tree(out->tree, info.key);
                 if (Status s = store->put(name, bytes); !s)
                     info.warnings.push_back("cannot write cache file: " + s.message());
             } else {
-                info.stages.push_back({"load", false, 0.0, "no hierarchy store (no --cache-dir)"});
-                info.stages.push_back(
-                    with_peak_memory({"build", true, info.build_seconds, "no store: built"}));
+                stages.push_back({"load", false, 0.0, "no hierarchy store (no --cache-dir)"});
+                stages.push_back({"build", true, info.build_seconds, "no store: built"});
             }
         }
         return HierarchyHandle(std::move(out));
