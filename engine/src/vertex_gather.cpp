@@ -5,7 +5,6 @@
 #include <atomic>
 #include <cstring>
 #include <mutex>
-#include <tuple>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -52,10 +51,7 @@ Adjacency adjacency(const RefinedObject& r) {
 std::vector<uint8_t> jump_copies(const RefinedObject& r) {
     std::vector<uint32_t> order(r.vertices.size());
     for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
-    auto key = [&](uint32_t v) {
-        const RefinedVertex& x = r.vertices[v];
-        return std::tie(x.source, x.weight, x.back);
-    };
+    auto key = [&](uint32_t v) { return r.vertices[v].identity(); };
     std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key(a) < key(b); });
     std::vector<uint8_t> copy(r.vertices.size(), 0);
     for (size_t i = 1; i < order.size(); ++i)
@@ -67,12 +63,13 @@ std::vector<uint8_t> jump_copies(const RefinedObject& r) {
 
 size_t VertexValueCache::KeyHash::operator()(const Key& k) const {
     uint64_t h = 0x9e3779b97f4a7c15ull;
+    const auto& [source, weight, back] = k;
     for (int i = 0; i < 3; ++i) {
         uint64_t w;
-        std::memcpy(&w, &k.weight[size_t(i)], sizeof w);
-        h = mix_bits(h ^ k.source[size_t(i)]) ^ mix_bits(w + uint64_t(i));
+        std::memcpy(&w, &weight[size_t(i)], sizeof w);
+        h = mix_bits(h ^ source[size_t(i)]) ^ mix_bits(w + uint64_t(i));
     }
-    return size_t(h ^ uint64_t(k.back));
+    return size_t(h ^ uint64_t(back));
 }
 
 const VertexValueCache::Values* VertexValueCache::find(size_t object,

@@ -42,6 +42,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <tuple>
 #include <vector>
 
 #include "clusterbake/element_hierarchy.h"
@@ -78,6 +79,9 @@ struct RefinedVertex {
     // The source with the largest weight, the first one on ties: the "nearest corner" whose
     // discrete attributes (JOINTS_n, WEIGHTS_n, TANGENT.w) the vertex takes.
     uint32_t nearest_source() const;
+    // What a rebuild of the mesh keeps for the same vertex: its sources, weights and side (the
+    // copies made where the light jumps share it; a hard edge's vertices do not).
+    auto identity() const { return std::tie(source, weight, back); }
 };
 
 struct RefinedObject {

@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <tuple>
 #include <unordered_map>
 #include <vector>
 
@@ -62,16 +63,12 @@ public:
     void insert(size_t object, const RefinedVertex& v, const Values& values);
 
 private:
-    struct Key {
-        std::array<uint32_t, 3> source;
-        std::array<double, 3> weight;
-        bool back;
-        bool operator==(const Key&) const = default;
-    };
+    // RefinedVertex::identity(), held by value.
+    using Key = std::tuple<std::array<uint32_t, 3>, std::array<double, 3>, bool>;
     struct KeyHash {
         size_t operator()(const Key& k) const;
     };
-    static Key key(const RefinedVertex& v) { return {v.source, v.weight, v.back}; }
+    static Key key(const RefinedVertex& v) { return v.identity(); }
     std::vector<std::unordered_map<Key, Values, KeyHash>> objects_;
 };
 
